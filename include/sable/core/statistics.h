@@ -1,0 +1,50 @@
+#ifndef sable_core_statistics_h
+#define sable_core_statistics_h
+
+#include <fstream>
+#include <map>
+#include <string>
+#include <vector>
+
+namespace Sable
+{
+  /**
+   * One row per time step of named columns, written to a CSV file as the run
+   * goes (flushed every row, so a killed run keeps its history). The columns
+   * are fixed by the first row; every later row must set the same columns.
+   */
+  class Statistics
+  {
+  public:
+    /** Open @p filename for writing (rank 0 only; others pass ""). */
+    void
+    open(const std::string &filename);
+
+    /** Set a value of the current row. */
+    void
+    add(const std::string &column, const double value);
+
+    /** Write the current row and start a new one. */
+    void
+    end_row();
+
+    /** The value of @p column in the last completed row. */
+    double
+    last(const std::string &column) const;
+
+    /** The names of the columns in order. */
+    const std::vector<std::string> &
+    columns() const
+    {
+      return column_names;
+    }
+
+  private:
+    std::ofstream                 file;
+    std::vector<std::string>      column_names;
+    std::map<std::string, double> row;
+    std::map<std::string, double> last_row;
+  };
+} // namespace Sable
+
+#endif

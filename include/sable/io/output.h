@@ -1,0 +1,52 @@
+#ifndef sable_io_output_h
+#define sable_io_output_h
+
+#include <deal.II/base/data_out_base.h>
+#include <deal.II/dofs/dof_handler.h>
+
+#include <sable/core/parameters.h>
+#include <sable/core/state.h>
+#include <sable/mesh/finite_volume_geometry.h>
+
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace Sable
+{
+  /**
+   * Field output: pvtu per output time with a .pvd index, or HDF5 with an
+   * XDMF index, in the output directory. Fields: phi_s, v_s, p_s, the
+   * refinement level and the MPI subdomain, cell-wise.
+   */
+  template <int dim>
+  class FieldOutput
+  {
+  public:
+    /** Set the folder and format. */
+    void
+    initialize(const RunParameters &run);
+
+    /** Write the fields of @p state at its time. */
+    void
+    write(const dealii::DoFHandler<dim> &  dof_handler,
+          const FiniteVolumeGeometry<dim> &geometry,
+          const State<dim> &               state);
+
+    /** Number of outputs written so far. */
+    unsigned int
+    n_outputs() const
+    {
+      return counter;
+    }
+
+  private:
+    std::string                                       directory;
+    OutputFormat                                      format = OutputFormat::vtu;
+    unsigned int                                      counter = 0;
+    std::vector<std::pair<double, std::string>>       pvd_records;
+    std::vector<dealii::XDMFEntry>                    xdmf_entries;
+  };
+} // namespace Sable
+
+#endif

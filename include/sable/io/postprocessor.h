@@ -1,0 +1,63 @@
+#ifndef sable_io_postprocessor_h
+#define sable_io_postprocessor_h
+
+#include <deal.II/base/parameter_handler.h>
+
+#include <sable/core/parameters.h>
+#include <sable/core/plugin_registry.h>
+#include <sable/core/state.h>
+#include <sable/core/statistics.h>
+#include <sable/mesh/finite_volume_geometry.h>
+
+#include <ostream>
+
+namespace Sable
+{
+  /** What a postprocessor sees after each step. */
+  template <int dim>
+  struct StepContext
+  {
+    const FiniteVolumeGeometry<dim> &geometry;
+    const State<dim> &               state;
+    const RunParameters &            run;
+    /** p_ref = phi_max rho_s |g| H, in Pa. */
+    double p_ref;
+    /** Solid volume now and before the step, in m^3. */
+    double solid_volume, previous_solid_volume;
+    /** Solid volume that entered minus what left in the step, in m^3. */
+    double boundary_exchange;
+    /** Complementarity residual of the step's QP and its tolerance. */
+    double qp_residual, qp_tolerance;
+  };
+
+  /**
+   * A postprocessor: after each step it adds columns to the statistics and
+   * checks its own bounds (throwing with a message that names the bound,
+   * which ends the run with a non-zero exit); at the end it writes a short
+   * summary for the test suite's 'output' file.
+   */
+  template <int dim>
+  class Postprocessor
+  {
+  public:
+    virtual ~Postprocessor() = default;
+
+    /** Read the entries of this postprocessor. */
+    virtual void
+    parse_parameters(dealii::ParameterHandler &prm) = 0;
+
+    /** Evaluate after a step (and once at t = 0). */
+    virtual void
+    execute(const StepContext<dim> &context, Statistics &statistics) = 0;
+
+    /** The summary, six significant digits, no timings or paths. */
+    virtual void
+    summary(std::ostream &out) const = 0;
+  };
+
+  /** Declare "Postprocess": the list of postprocessors and each one. */
+  void
+  declare_postprocessor_parameters(dealii::ParameterHandler &prm);
+} // namespace Sable
+
+#endif

@@ -1,0 +1,96 @@
+#ifndef sable_mesh_finite_volume_geometry_h
+#define sable_mesh_finite_volume_geometry_h
+
+#include <deal.II/base/index_set.h>
+#include <deal.II/base/point.h>
+#include <deal.II/base/tensor.h>
+#include <deal.II/dofs/dof_handler.h>
+
+#include <sable/mesh/geometry.h>
+
+#include <vector>
+
+namespace Sable
+{
+  /**
+   * The cell and face data of the cell-wise (DG0) discretisation on the
+   * current mesh, for the locally owned cells and one layer of ghosts.
+   *
+   * Every interface between two cells appears once, with its cells in a
+   * canonical order (a before b by CellId) and its geometry taken from the
+   * finer side, so that every rank computes bit-identical face quantities and
+   * the fluxes are exactly antisymmetric. On a hanging face each fine subface
+   * is an interface of its own.
+   */
+  template <int dim>
+  class FiniteVolumeGeometry
+  {
+  public:
+    /** One cell. */
+    struct Cell
+    {
+      typename dealii::DoFHandler<dim>::active_cell_iterator iterator;
+      dealii::types::global_dof_index                        dof;
+      bool                                                   owned;
+      dealii::Point<dim>                                     centroid;
+      double                                                 volume;
+      double                                                 h;
+    };
+
+    /** An interface between cells a and b (local indices). */
+    struct InteriorFace
+    {
+      unsigned int a, b;
+      /** Unit normal from a to b. */
+      dealii::Tensor<1, dim> normal;
+      /** Unit vector from the centroid of a to that of b. */
+      dealii::Tensor<1, dim> direction;
+      double                 area;
+      /** Distance between the centroids. */
+      double distance;
+    };
+
+    /** A boundary face of an owned cell. */
+    struct BoundaryFace
+    {
+      unsigned int               a;
+      dealii::types::boundary_id id;
+      BoundaryKind               kind;
+      /** Outward unit normal. */
+      dealii::Tensor<1, dim> normal;
+      /** Unit vector from the centroid of a to the face centre. */
+      dealii::Tensor<1, dim> direction;
+      dealii::Point<dim>     center;
+      double                 area;
+      /** Distance from the centroid to the face centre. */
+      double distance;
+    };
+
+    /** Rebuild everything for the current mesh of @p dof_handler. */
+    void
+    reinit(const dealii::DoFHandler<dim> &   dof_handler,
+           const BoundaryConditions<dim> &   boundary_conditions);
+
+    std::vector<Cell>         cells;
+    std::vector<InteriorFace> interior_faces;
+    std::vector<BoundaryFace> boundary_faces;
+
+    /** For every cell, the interior faces it touches (CSR over cells). */
+    std::vector<unsigned int> cell_face_start, cell_faces;
+    /** For every owned cell, its boundary faces (CSR over cells). */
+    std::vector<unsigned int> cell_bface_start, cell_bfaces;
+
+    /** Local index of an active cell, by active_cell_index (or -1). */
+    std::vector<int> local_index;
+
+    dealii::IndexSet owned_dofs, relevant_dofs;
+
+    /** The communicator of the mesh. */
+    MPI_Comm communicator = MPI_COMM_WORLD;
+
+    /** Smallest h over the owned cells of all ranks. */
+    double min_h = 0;
+  };
+} // namespace Sable
+
+#endif

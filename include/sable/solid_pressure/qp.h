@@ -1,0 +1,93 @@
+#ifndef sable_solid_pressure_qp_h
+#define sable_solid_pressure_qp_h
+
+#include <deal.II/dofs/dof_handler.h>
+#include <deal.II/lac/trilinos_sparse_matrix.h>
+#include <deal.II/lac/trilinos_sparsity_pattern.h>
+#include <deal.II/lac/trilinos_vector.h>
+
+#include <sable/granular/granular_solver.h>
+#include <sable/mesh/finite_volume_geometry.h>
+
+#include <vector>
+
+namespace Sable
+{
+  /**
+   * The solid-pressure problem of one step, on the DG0 numbering:
+   * find p >= 0 with A p - b >= 0 and p^T (A p - b) = 0, the optimality
+   * conditions of min 1/2 p^T A p - b^T p over p >= 0. A is assembled face by
+   * face as a sum of T_f (e_a - e_b)(e_a - e_b)^T with T_f >= 0, so it is
+   * symmetric positive semidefinite by construction (doc/theory.md).
+   */
+  template <int dim>
+  class QuadraticProgram
+  {
+  public:
+    /** Set up the sparsity of A for the current mesh. */
+    void
+    reinit(const dealii::DoFHandler<dim> &  dof_handler,
+           const FiniteVolumeGeometry<dim> &geometry);
+
+    /** Assemble A and b from the face transmissibilities of @p system. */
+    void
+    assemble(const PressureSystem<dim> &system);
+
+    /**
+     * Assemble into @p m the matrix of an active-set step: A with the rows
+     * and columns of the cells where @p mask is false (one entry per local
+     * cell) replaced by their diagonal. Symmetric positive semidefinite too.
+     */
+    void
+    assemble_masked(const std::vector<bool> &               mask,
+                    dealii::TrilinosWrappers::SparseMatrix &m) const;
+
+    /**
+     * The dimensionless complementarity residual
+     * || min(p / p_ref, (A p - b) / (V phi_max)) ||_inf over all ranks.
+     */
+    double
+    residual(const dealii::TrilinosWrappers::MPI::Vector &p) const;
+
+    /** The assembled matrix A. */
+    dealii::TrilinosWrappers::SparseMatrix matrix;
+    /** b, owned entries. */
+    dealii::TrilinosWrappers::MPI::Vector rhs;
+    /** V phi_max per cell: the scale of A p - b. */
+    dealii::TrilinosWrappers::MPI::Vector volume_scale;
+    /** The diagonal of A (from the last unmasked assembly). */
+    dealii::TrilinosWrappers::MPI::Vector diagonal;
+
+    /** p_ref = phi_max rho_s |g| H, in Pa. */
+    double p_ref = 1;
+    /** phi_max. */
+    double phi_max = 0.6;
+
+    /** The geometry the problem lives on. */
+    const FiniteVolumeGeometry<dim> *geometry = nullptr;
+
+    /** The MPI communicator. */
+    MPI_Comm communicator = MPI_COMM_WORLD;
+
+  private:
+    void
+    fill(const std::vector<bool> *mask, dealii::TrilinosWrappers::SparseMatrix &m) const;
+
+    dealii::TrilinosWrappers::SparsityPattern sparsity;
+    const PressureSystem<dim> *               system = nullptr;
+  };
+
+  /**
+   * The result of one QP solve, as the statistics report it.
+   */
+  struct QPResult
+  {
+    unsigned int iterations = 0;
+    double       residual   = 0;
+    bool         converged  = false;
+    /** What the solver did beyond the obvious (polishing, a fallback). */
+    std::string note;
+  };
+} // namespace Sable
+
+#endif

@@ -1,0 +1,318 @@
+#include <deal.II/base/mpi.h>
+
+#include <sable/granular/granular_solver.h>
+
+#include <algorithm>
+#include <cmath>
+
+namespace Sable
+{
+  using namespace dealii;
+
+  template <int dim>
+  void
+  GranularSolver<dim>::initialize(const RunParameters &           run_,
+                                  const BoundaryConditions<dim> & bc_)
+  {
+    run = run_;
+    bc  = &bc_;
+    // The grains feel gravity less the buoyancy of a fluid at hydrostatic
+    // rest: (1 - rho_f / rho_s) g.
+    const double reduction = 1. - run.fluid_density / run.grain_density;
+    for (unsigned int d = 0; d < dim; ++d)
+      gravity[d] = reduction * run.gravity[d];
+  }
+
+  template <int dim>
+  double
+  GranularSolver<dim>::stable_time_step(
+    const FiniteVolumeGeometry<dim> &geometry,
+    const State<dim> &               state,
+    const MPI_Comm                   comm) const
+  {
+    double       dt   = run.max_time_step;
+    const double gain = gravity.norm() * run.max_time_step;
+    for (unsigned int c = 0; c < geometry.cells.size(); ++c)
+      if (geometry.cells[c].owned && state.phi[c] > 0)
+        {
+          // The face speeds of the next step are at most |v| + |g| dt.
+          const double speed = state.velocity[c].norm() + gain;
+          if (speed > 0)
+            dt = std::min(dt, run.cfl_number * geometry.cells[c].h / speed);
+        }
+    return Utilities::MPI::min(dt, comm);
+  }
+
+  template <int dim>
+  void
+  GranularSolver<dim>::predict(const FiniteVolumeGeometry<dim> &geometry,
+                               const State<dim> &               state,
+                               const double                     dt,
+                               PressureSystem<dim> &            system)
+  {
+    const auto & cells  = geometry.cells;
+    const double rho    = run.grain_density;
+    const double empty  = empty_fraction * run.phi_max;
+    const auto   nfaces = geometry.interior_faces.size();
+    const auto   nbf    = geometry.boundary_faces.size();
+
+    u_pred.assign(nfaces, 0.);
+    flux_pred.assign(nfaces, 0.);
+    weight.assign(nfaces, 0.);
+    bu_pred.assign(nbf, 0.);
+    bflux_pred.assign(nbf, 0.);
+    bweight.assign(nbf, 0.);
+    system.interior_transmissibility.assign(nfaces, 0.);
+    system.boundary_transmissibility.assign(nbf, 0.);
+
+    for (unsigned int i = 0; i < nfaces; ++i)
+      {
+        const auto & f    = geometry.interior_faces[i];
+        const double pa   = state.phi[f.a];
+        const double pb   = state.phi[f.b];
+        const double pmax = std::max(pa, pb);
+        if (pmax <= 0)
+          continue;
+        // Mass-weighted face velocity plus gravity as the difference of
+        // g.x between the centroids.
+        const Tensor<1, dim> v =
+          (pa * state.velocity[f.a] + pb * state.velocity[f.b]) / (pa + pb);
+        const double u  = f.normal * v + dt * (gravity * f.direction);
+        const double up = (u > 0 ? pa : pb);
+        u_pred[i]       = u;
+        flux_pred[i]    = up * u * f.area;
+        // The pressure accelerates the material of the upwind cell. Where
+        // that is (nearly) empty the face is a free surface and the pressure
+        // acts on the material on the other side, so that p_s = 0 holds at
+        // the surface and A stays definite; the blend is continuous so that a
+        // trace of grains does not switch the operator.
+        const double other  = (u > 0 ? pb : pa);
+        const double blend  = std::max(0., 1. - up / (surface_fraction * run.phi_max));
+        const double pushed = up + (std::max(other, up) - up) * blend;
+        weight[i]           = pushed / (rho * pmax);
+        system.interior_transmissibility[i] =
+          dt * dt * f.area * weight[i] / f.distance;
+      }
+
+    outflow = inflow = 0;
+    for (unsigned int j = 0; j < nbf; ++j)
+      {
+        const auto & f  = geometry.boundary_faces[j];
+        const double pa = state.phi[f.a];
+        switch (f.kind)
+          {
+            case BoundaryKind::wall:
+              bu_pred[j] = f.normal * state.velocity[f.a] +
+                           dt * (gravity * f.direction);
+              break;
+            case BoundaryKind::open:
+              if (pa > 0)
+                {
+                  const double u = f.normal * state.velocity[f.a] +
+                                   dt * (gravity * f.direction);
+                  bu_pred[j]    = u;
+                  // Nothing enters through an open boundary.
+                  bflux_pred[j] = pa * std::max(u, 0.) * f.area;
+                  bweight[j]    = 1. / rho;
+                  system.boundary_transmissibility[j] =
+                    dt * dt * f.area / (rho * f.distance);
+                }
+              break;
+            case BoundaryKind::inflow:
+              bflux_pred[j] =
+                bc->inflow_solid_fraction * (bc->inflow_velocity * f.normal) *
+                f.area;
+              break;
+          }
+      }
+
+    // phi~ and b on the owned cells.
+    system.rhs.assign(cells.size(), 0.);
+    system.predicted_phi.assign(cells.size(), 0.);
+    for (unsigned int c = 0; c < cells.size(); ++c)
+      {
+        if (!cells[c].owned)
+          continue;
+        double out = 0;
+        for (unsigned int k = geometry.cell_face_start[c];
+             k < geometry.cell_face_start[c + 1];
+             ++k)
+          {
+            const unsigned int i = geometry.cell_faces[k];
+            out += (geometry.interior_faces[i].a == c ? 1. : -1.) *
+                   flux_pred[i];
+          }
+        for (unsigned int k = geometry.cell_bface_start[c];
+             k < geometry.cell_bface_start[c + 1];
+             ++k)
+          out += bflux_pred[geometry.cell_bfaces[k]];
+        const double V = cells[c].volume;
+        system.predicted_phi[c] = state.phi[c] - dt * out / V;
+        // The tiny shift eps selects the smallest p_s where A is singular
+        // (a packed region without a free surface) and keeps a free fall
+        // free at round-off.
+        system.rhs[c] = V * (system.predicted_phi[c] - run.phi_max) -
+                        1e-12 * V * run.phi_max;
+      }
+  }
+
+  template <int dim>
+  void
+  GranularSolver<dim>::correct(const FiniteVolumeGeometry<dim> &geometry,
+                               GhostExchange<dim> &             exchange,
+                               const double                     dt,
+                               State<dim> &                     state)
+  {
+    const auto & cells = geometry.cells;
+    const double rho   = run.grain_density;
+    const double empty = empty_fraction * run.phi_max;
+    const auto & p     = state.pressure;
+
+    // Corrected fluxes and the pressure impulse on each face.
+    std::vector<double> flux(flux_pred), du(u_pred.size(), 0.);
+    for (unsigned int i = 0; i < flux.size(); ++i)
+      {
+        const auto & f    = geometry.interior_faces[i];
+        const double pmax = std::max(state.phi[f.a], state.phi[f.b]);
+        if (pmax <= 0)
+          continue;
+        du[i] = -dt * (p[f.b] - p[f.a]) / (rho * pmax * f.distance);
+        flux[i] += weight[i] * rho * pmax * du[i] * f.area;
+      }
+    std::vector<double> bflux(bflux_pred), bdu(bu_pred.size(), 0.);
+    for (unsigned int j = 0; j < bflux.size(); ++j)
+      {
+        const auto &f = geometry.boundary_faces[j];
+        if (f.kind == BoundaryKind::open && state.phi[f.a] > 0)
+          {
+            const double d = dt * p[f.a] / (rho * state.phi[f.a] * f.distance);
+            bdu[j]         = d;
+            bflux[j] += bweight[j] * rho * state.phi[f.a] * d * f.area;
+          }
+        else if (f.kind == BoundaryKind::wall)
+          bdu[j] = bc->wall_velocity(f.id, f.center) * f.normal - bu_pred[j];
+      }
+
+    // New velocities before transport: gravity plus the least-squares
+    // reconstruction of the face impulses. It is exact for a uniform
+    // acceleration, so the impulses that balance gravity cancel it exactly.
+    std::vector<Tensor<1, dim>> v_new(cells.size());
+    for (unsigned int c = 0; c < cells.size(); ++c)
+      {
+        if (!cells[c].owned)
+          continue;
+        v_new[c] = state.velocity[c];
+        if (state.phi[c] <= 0)
+          continue;
+        v_new[c] += dt * gravity;
+        Tensor<2, dim> M;
+        Tensor<1, dim> r;
+        for (unsigned int k = geometry.cell_face_start[c];
+             k < geometry.cell_face_start[c + 1];
+             ++k)
+          {
+            const unsigned int i = geometry.cell_faces[k];
+            const auto &       f = geometry.interior_faces[i];
+            // The impulse of a face is borne by the material on both sides:
+            // a face to an (almost) empty cell is a free surface and counts
+            // (almost) nothing.
+            const double w = f.area * f.distance *
+                             std::min(state.phi[f.a], state.phi[f.b]);
+            if (w <= 0)
+              continue;
+            M += w * outer_product(f.direction, f.direction);
+            r += w * du[i] * f.direction;
+          }
+        for (unsigned int k = geometry.cell_bface_start[c];
+             k < geometry.cell_bface_start[c + 1];
+             ++k)
+          {
+            const unsigned int j = geometry.cell_bfaces[k];
+            const auto &       f = geometry.boundary_faces[j];
+            if (f.kind != BoundaryKind::wall)
+              continue;
+            const double w = f.area * f.distance * state.phi[c];
+            M += w * outer_product(f.direction, f.direction);
+            r += w * bdu[j] * f.direction;
+          }
+        const double tr = trace(M);
+        if (tr > 0)
+          {
+            // Regularised so that directions without faces get no impulse.
+            for (unsigned int d = 0; d < dim; ++d)
+              M[d][d] += 1e-10 * tr;
+            v_new[c] += invert(M) * r;
+          }
+      }
+    exchange.update(v_new);
+
+    // Transport of phi_s and of the momentum with the corrected fluxes.
+    double out_local = 0, in_local = 0;
+    for (unsigned int c = 0; c < cells.size(); ++c)
+      {
+        if (!cells[c].owned)
+          continue;
+        const double   V = cells[c].volume;
+        double         dphi = 0;
+        Tensor<1, dim> dm;
+        for (unsigned int k = geometry.cell_face_start[c];
+             k < geometry.cell_face_start[c + 1];
+             ++k)
+          {
+            const unsigned int i = geometry.cell_faces[k];
+            const auto &       f = geometry.interior_faces[i];
+            const double       F = (f.a == c ? flux[i] : -flux[i]);
+            const unsigned int up = (flux[i] > 0 ? f.a : f.b);
+            dphi += F;
+            dm += F * v_new[up];
+          }
+        for (unsigned int k = geometry.cell_bface_start[c];
+             k < geometry.cell_bface_start[c + 1];
+             ++k)
+          {
+            const unsigned int j = geometry.cell_bfaces[k];
+            const auto &       f = geometry.boundary_faces[j];
+            dphi += bflux[j];
+            if (f.kind == BoundaryKind::inflow)
+              {
+                dm += bflux[j] * bc->inflow_velocity;
+                in_local -= dt * bflux[j];
+              }
+            else
+              {
+                dm += bflux[j] * v_new[c];
+                out_local += dt * bflux[j];
+              }
+          }
+        const double   phi_old = state.phi[c];
+        const double   phi_new = phi_old - dt * dphi / V;
+        Tensor<1, dim> m       = phi_old * v_new[c] - dt * dm / V;
+        state.phi[c]           = phi_new;
+        state.velocity[c] =
+          (phi_new > empty * 1e-4 ? m / phi_new : Tensor<1, dim>());
+      }
+
+    // No-slip walls: the grains next to them take the wall's tangential
+    // velocity within the step.
+    for (unsigned int j = 0; j < geometry.boundary_faces.size(); ++j)
+      {
+        const auto &f = geometry.boundary_faces[j];
+        if (f.kind != BoundaryKind::wall || !bc->no_slip(f.id) ||
+            state.phi[f.a] <= 0)
+          continue;
+        const Tensor<1, dim> vw = bc->wall_velocity(f.id, f.center);
+        Tensor<1, dim>       rel = state.velocity[f.a] - vw;
+        rel                      = (rel * f.normal) * f.normal;
+        state.velocity[f.a]      = vw + rel;
+      }
+
+    const MPI_Comm comm = geometry.communicator;
+    outflow = Utilities::MPI::sum(out_local, comm);
+    inflow  = Utilities::MPI::sum(in_local, comm);
+    exchange.update(state.phi);
+    exchange.update(state.velocity);
+  }
+
+  template class GranularSolver<2>;
+  template class GranularSolver<3>;
+} // namespace Sable

@@ -1,0 +1,97 @@
+#include <deal.II/base/mpi.h>
+
+#include <sable/simulator/simulator.h>
+
+#include <iostream>
+
+namespace
+{
+  void
+  print_usage()
+  {
+    std::cout
+      << "Usage: sable [options] case.prm [--set \"Section/Entry=value\"]...\n"
+         "  --help                 this text\n"
+         "  --print-parameters     every entry with its pattern, default and "
+         "help\n"
+         "  --set \"A/B/Entry=v\"    override one entry of the file (may be "
+         "repeated)\n"
+         "Run with mpirun -np N sable case.prm for N ranks.\n";
+  }
+} // namespace
+
+/**
+ * Reads the command line, runs the case in its dimension and turns every
+ * error into a message on stderr and a non-zero exit.
+ */
+int
+main(int argc, char *argv[])
+{
+  dealii::Utilities::MPI::MPI_InitFinalize mpi(argc, argv, 1);
+  const bool root = dealii::Utilities::MPI::this_mpi_process(MPI_COMM_WORLD) == 0;
+  try
+    {
+      std::string              file;
+      std::vector<std::string> overrides;
+      for (int i = 1; i < argc; ++i)
+        {
+          const std::string a = argv[i];
+          if (a == "--help" || a == "-h")
+            {
+              if (root)
+                print_usage();
+              return 0;
+            }
+          else if (a == "--print-parameters")
+            {
+              dealii::ParameterHandler prm;
+              Sable::Simulator<2>::declare_parameters(prm);
+              if (root)
+                prm.print_parameters(std::cout,
+                                     dealii::ParameterHandler::Description);
+              return 0;
+            }
+          else if (a == "--set")
+            {
+              AssertThrow(i + 1 < argc,
+                          dealii::ExcMessage("--set needs an argument "
+                                             "\"Section/Entry=value\"."));
+              overrides.emplace_back(argv[++i]);
+            }
+          else if (a.rfind("--", 0) == 0)
+            {
+              AssertThrow(false,
+                          dealii::ExcMessage("Unknown option <" + a +
+                                             ">; see sable --help."));
+            }
+          else
+            {
+              AssertThrow(file.empty(),
+                          dealii::ExcMessage("Give one parameter file, not "
+                                             "<" + file + "> and <" + a +
+                                             ">."));
+              file = a;
+            }
+        }
+      if (file.empty())
+        {
+          if (root)
+            print_usage();
+          return 1;
+        }
+      Sable::run_case(file, overrides, MPI_COMM_WORLD);
+    }
+  catch (const std::exception &e)
+    {
+      if (root)
+        std::cerr << "\nSable: error\n" << e.what() << std::endl;
+      return 1;
+    }
+  catch (...)
+    {
+      if (root)
+        std::cerr << "\nSable: unknown error" << std::endl;
+      return 1;
+    }
+  return 0;
+}

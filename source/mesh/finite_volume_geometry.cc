@@ -1,0 +1,189 @@
+#include <deal.II/base/mpi.h>
+#include <deal.II/base/quadrature_lib.h>
+#include <deal.II/dofs/dof_tools.h>
+#include <deal.II/fe/fe_values.h>
+
+#include <sable/mesh/finite_volume_geometry.h>
+
+namespace Sable
+{
+  using namespace dealii;
+
+  namespace
+  {
+    /**
+     * The unit normal of a face from its vertices, oriented away from the
+     * point @p inside. Computed from the shared face object only, so both
+     * sides (and all ranks) get the same bits up to the sign.
+     */
+    template <int dim, class FaceIterator>
+    Tensor<1, dim>
+    face_normal(const FaceIterator &face, const Point<dim> &inside)
+    {
+      Tensor<1, dim> n;
+      if constexpr (dim == 2)
+        {
+          const Tensor<1, 2> e = face->vertex(1) - face->vertex(0);
+          n[0]                 = e[1];
+          n[1]                 = -e[0];
+        }
+      else
+        {
+          // Lexicographic vertex order: the diagonals are 0-3 and 1-2.
+          n = cross_product_3d(face->vertex(3) - face->vertex(0),
+                               face->vertex(2) - face->vertex(1));
+        }
+      n /= n.norm();
+      if ((face->center() - inside) * n < 0)
+        n = -n;
+      return n;
+    }
+  } // namespace
+
+  template <int dim>
+  void
+  FiniteVolumeGeometry<dim>::reinit(
+    const DoFHandler<dim> &          dof_handler,
+    const BoundaryConditions<dim> &  bc)
+  {
+    const auto &tria = dof_handler.get_triangulation();
+    communicator     = tria.get_communicator();
+    owned_dofs       = dof_handler.locally_owned_dofs();
+    DoFTools::extract_locally_relevant_dofs(dof_handler, relevant_dofs);
+
+    cells.clear();
+    interior_faces.clear();
+    boundary_faces.clear();
+    local_index.assign(tria.n_active_cells(), -1);
+
+    FEValues<dim> fe_values(dof_handler.get_fe(),
+                            QGauss<dim>(2),
+                            update_quadrature_points | update_JxW_values);
+    std::vector<types::global_dof_index> dof(1);
+    double                               h_local = 1e300;
+    for (const auto &cell : dof_handler.active_cell_iterators())
+      if (cell->is_locally_owned() || cell->is_ghost())
+        {
+          fe_values.reinit(cell);
+          cell->get_dof_indices(dof);
+          Cell c;
+          c.iterator = cell;
+          c.dof      = dof[0];
+          c.owned    = cell->is_locally_owned();
+          c.volume   = 0;
+          c.centroid = Point<dim>();
+          for (unsigned int q = 0; q < fe_values.n_quadrature_points; ++q)
+            {
+              c.volume += fe_values.JxW(q);
+              c.centroid += fe_values.JxW(q) * fe_values.quadrature_point(q);
+            }
+          c.centroid /= c.volume;
+          c.h = cell->minimum_vertex_distance();
+          if (c.owned)
+            h_local = std::min(h_local, c.h);
+          local_index[cell->active_cell_index()] = cells.size();
+          cells.push_back(c);
+        }
+    min_h = Utilities::MPI::min(h_local, tria.get_communicator());
+
+    // Interfaces, seen from the owned cells.
+    auto add_interface = [&](const unsigned int k,
+                             const unsigned int n,
+                             const auto &       face) {
+      const Cell &ck = cells[k], &cn = cells[n];
+      // Record once: from a when both are owned, else from the owned side.
+      const bool k_first = ck.iterator->id() < cn.iterator->id();
+      if (cn.owned && !k_first)
+        return;
+      InteriorFace f;
+      f.a                  = k_first ? k : n;
+      f.b                  = k_first ? n : k;
+      const Point<dim> &xa = cells[f.a].centroid;
+      f.normal             = face_normal<dim>(face, xa);
+      const Tensor<1, dim> d = cells[f.b].centroid - xa;
+      f.distance           = d.norm();
+      f.direction          = d / f.distance;
+      f.area               = face->measure();
+      interior_faces.push_back(f);
+    };
+
+    for (unsigned int k = 0; k < cells.size(); ++k)
+      {
+        if (!cells[k].owned)
+          continue;
+        const auto &cell = cells[k].iterator;
+        for (const unsigned int f : cell->face_indices())
+          {
+            if (cell->at_boundary(f))
+              {
+                BoundaryFace b;
+                b.a        = k;
+                b.id       = cell->face(f)->boundary_id();
+                b.kind     = bc.kind(b.id);
+                b.center   = cell->face(f)->center();
+                b.normal   = face_normal<dim>(cell->face(f),
+                                            cells[k].centroid);
+                const Tensor<1, dim> d = b.center - cells[k].centroid;
+                b.distance  = d.norm();
+                b.direction = d / b.distance;
+                b.area      = cell->face(f)->measure();
+                boundary_faces.push_back(b);
+                continue;
+              }
+            if (cell->neighbor_is_coarser(f))
+              {
+                const unsigned int n =
+                  local_index[cell->neighbor(f)->active_cell_index()];
+                add_interface(k, n, cell->face(f));
+              }
+            else if (cell->neighbor(f)->has_children())
+              {
+                for (unsigned int s = 0; s < cell->face(f)->n_children(); ++s)
+                  {
+                    const auto child = cell->neighbor_child_on_subface(f, s);
+                    add_interface(k,
+                                  local_index[child->active_cell_index()],
+                                  cell->face(f)->child(s));
+                  }
+              }
+            else
+              add_interface(k,
+                            local_index[cell->neighbor(f)->active_cell_index()],
+                            cell->face(f));
+          }
+      }
+
+    // CSR lists: cell -> interior faces, cell -> boundary faces.
+    auto build_csr = [&](auto count_and_fill, std::vector<unsigned int> &start,
+                         std::vector<unsigned int> &list) {
+      start.assign(cells.size() + 1, 0);
+      count_and_fill([&](unsigned int c, unsigned int) { ++start[c + 1]; });
+      for (unsigned int c = 0; c < cells.size(); ++c)
+        start[c + 1] += start[c];
+      list.resize(start.back());
+      std::vector<unsigned int> pos(start.begin(), start.end() - 1);
+      count_and_fill(
+        [&](unsigned int c, unsigned int face) { list[pos[c]++] = face; });
+    };
+    build_csr(
+      [&](auto &&visit) {
+        for (unsigned int i = 0; i < interior_faces.size(); ++i)
+          {
+            visit(interior_faces[i].a, i);
+            visit(interior_faces[i].b, i);
+          }
+      },
+      cell_face_start,
+      cell_faces);
+    build_csr(
+      [&](auto &&visit) {
+        for (unsigned int i = 0; i < boundary_faces.size(); ++i)
+          visit(boundary_faces[i].a, i);
+      },
+      cell_bface_start,
+      cell_bfaces);
+  }
+
+  template class FiniteVolumeGeometry<2>;
+  template class FiniteVolumeGeometry<3>;
+} // namespace Sable

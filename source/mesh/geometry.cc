@@ -1,0 +1,145 @@
+#include <sable/core/parameters.h>
+#include <sable/mesh/geometry.h>
+
+#include <algorithm>
+
+namespace Sable
+{
+  using namespace dealii;
+
+  namespace
+  {
+    bool
+    contains(const std::vector<unsigned int> &v, const unsigned int id)
+    {
+      return std::find(v.begin(), v.end(), id) != v.end();
+    }
+  } // namespace
+
+  template <int dim>
+  void
+  BoundaryConditions<dim>::declare_parameters(ParameterHandler &prm)
+  {
+    prm.enter_subsection("Boundary conditions");
+    prm.declare_entry("Open boundaries",
+                      "",
+                      Patterns::List(Patterns::Integer(0)),
+                      "Boundary ids where grains leave freely with p_s = 0 "
+                      "on the face (an open top, an orifice). Every id not "
+                      "listed as open or inflow is a wall.");
+    prm.declare_entry("Inflow boundaries",
+                      "",
+                      Patterns::List(Patterns::Integer(0)),
+                      "Boundary ids where grains enter with the inflow solid "
+                      "fraction and velocity.");
+    prm.declare_entry("Inflow solid fraction",
+                      "0.3",
+                      Patterns::Double(0., 1.),
+                      "phi_s of the entering grains (dimensionless, at most "
+                      "the maximum packing fraction).");
+    prm.declare_entry("Inflow velocity",
+                      "0,-1",
+                      Patterns::Anything(),
+                      "Comma-separated velocity of the entering grains, in "
+                      "m/s (dim components).");
+    prm.declare_entry("No slip boundaries",
+                      "",
+                      Patterns::List(Patterns::Integer(0)),
+                      "Wall ids where the grains take the wall velocity; the "
+                      "other walls are free-slip.");
+    prm.declare_entry("Rotating boundaries",
+                      "",
+                      Patterns::List(Patterns::Integer(0)),
+                      "Wall ids that rotate about the rotation center (about "
+                      "+e_z; in 3D about the z axis through the center).");
+    prm.declare_entry("Angular velocity",
+                      "0",
+                      Patterns::Double(),
+                      "Rotation rate of the rotating walls, in rad/s; "
+                      "positive is counter-clockwise about +e_z.");
+    prm.declare_entry("Rotation center",
+                      "0,0",
+                      Patterns::Anything(),
+                      "A point on the rotation axis (x,y), in m.");
+    prm.leave_subsection();
+  }
+
+  template <int dim>
+  void
+  BoundaryConditions<dim>::parse_parameters(ParameterHandler &prm)
+  {
+    prm.enter_subsection("Boundary conditions");
+    open_ids    = parse_ids(prm.get("Open boundaries"),
+                         "Boundary conditions/Open boundaries");
+    inflow_ids  = parse_ids(prm.get("Inflow boundaries"),
+                           "Boundary conditions/Inflow boundaries");
+    no_slip_ids = parse_ids(prm.get("No slip boundaries"),
+                            "Boundary conditions/No slip boundaries");
+    rotating_ids = parse_ids(prm.get("Rotating boundaries"),
+                             "Boundary conditions/Rotating boundaries");
+    inflow_solid_fraction = prm.get_double("Inflow solid fraction");
+    const auto v          = parse_doubles(prm.get("Inflow velocity"),
+                                 dim,
+                                 "Boundary conditions/Inflow velocity");
+    for (unsigned int d = 0; d < dim; ++d)
+      inflow_velocity[d] = v[d];
+    angular_velocity = prm.get_double("Angular velocity");
+    const auto c     = parse_doubles(prm.get("Rotation center"),
+                                 2,
+                                 "Boundary conditions/Rotation center");
+    rotation_center[0] = c[0];
+    rotation_center[1] = c[1];
+    prm.leave_subsection();
+
+    for (const unsigned int id : open_ids)
+      AssertThrow(!contains(inflow_ids, id),
+                  ExcMessage("Boundary id " + std::to_string(id) +
+                             " is listed both as open and as inflow."));
+  }
+
+  template <int dim>
+  BoundaryKind
+  BoundaryConditions<dim>::kind(const types::boundary_id id) const
+  {
+    if (contains(open_ids, id))
+      return BoundaryKind::open;
+    if (contains(inflow_ids, id))
+      return BoundaryKind::inflow;
+    return BoundaryKind::wall;
+  }
+
+  template <int dim>
+  bool
+  BoundaryConditions<dim>::no_slip(const types::boundary_id id) const
+  {
+    return contains(no_slip_ids, id);
+  }
+
+  template <int dim>
+  Tensor<1, dim>
+  BoundaryConditions<dim>::wall_velocity(const types::boundary_id id,
+                                         const Point<dim> &       x) const
+  {
+    Tensor<1, dim> v;
+    if (contains(rotating_ids, id))
+      {
+        // Omega e_z x (x - c): counter-clockwise for Omega > 0.
+        v[0] = -angular_velocity * (x[1] - rotation_center[1]);
+        v[1] = angular_velocity * (x[0] - rotation_center[0]);
+      }
+    return v;
+  }
+
+  template <int dim>
+  std::vector<unsigned int>
+  BoundaryConditions<dim>::named_ids() const
+  {
+    std::vector<unsigned int> all = open_ids;
+    for (const auto *list : {&inflow_ids, &no_slip_ids, &rotating_ids})
+      all.insert(all.end(), list->begin(), list->end());
+    return all;
+  }
+
+  template class BoundaryConditions<2>;
+  template class BoundaryConditions<3>;
+} // namespace Sable

@@ -1,0 +1,313 @@
+#include <deal.II/base/mpi.h>
+#include <deal.II/distributed/cell_data_transfer.h>
+
+#include <sable/mesh/refinement.h>
+
+namespace Sable
+{
+  using namespace dealii;
+
+  /**
+   * The granular free surface: the largest jump of phi_s / phi_max across the
+   * faces of a cell.
+   */
+  template <int dim>
+  class FreeSurfaceCriterion : public RefinementCriterion<dim>
+  {
+  public:
+    /** No entries of its own. */
+    static void
+    declare_parameters(ParameterHandler &)
+    {}
+
+    void
+    parse_parameters(ParameterHandler &) override
+    {}
+
+    std::vector<double>
+    indicator(const FiniteVolumeGeometry<dim> &geometry,
+              const State<dim> &               state,
+              const RunParameters &            run,
+              const double) const override
+    {
+      std::vector<double> e(geometry.cells.size(), 0.);
+      for (const auto &f : geometry.interior_faces)
+        {
+          const double j = std::abs(state.phi[f.a] - state.phi[f.b]) /
+                           run.phi_max;
+          e[f.a] = std::max(e[f.a], j);
+          e[f.b] = std::max(e[f.b], j);
+        }
+      return e;
+    }
+  };
+
+  /**
+   * The solid pressure: the largest jump of p_s across the faces of a cell,
+   * relative to the hydrostatic jump over one cell of the finest level
+   * allowed, phi_max rho_s |g| h (so a smooth hydrostatic field gives about
+   * h / h_finest).
+   */
+  template <int dim>
+  class SolidPressureCriterion : public RefinementCriterion<dim>
+  {
+  public:
+    /** Declare the entries of subsection "Solid pressure". */
+    static void
+    declare_parameters(ParameterHandler &prm)
+    {
+      prm.declare_entry("Scale", "1", Patterns::Double(0.),
+                        "Multiplies the indicator (dimensionless).");
+    }
+
+    void
+    parse_parameters(ParameterHandler &prm) override
+    {
+      scale = prm.get_double("Scale");
+    }
+
+    std::vector<double>
+    indicator(const FiniteVolumeGeometry<dim> &geometry,
+              const State<dim> &               state,
+              const RunParameters &,
+              const double p_ref) const override
+    {
+      std::vector<double> e(geometry.cells.size(), 0.);
+      for (const auto &f : geometry.interior_faces)
+        {
+          const double j =
+            scale * std::abs(state.pressure[f.a] - state.pressure[f.b]) /
+            p_ref;
+          e[f.a] = std::max(e[f.a], j);
+          e[f.b] = std::max(e[f.b], j);
+        }
+      return e;
+    }
+
+  private:
+    double scale = 1;
+  };
+
+  template <int dim>
+  void
+  AdaptiveRefinement<dim>::declare_parameters(ParameterHandler &prm)
+  {
+    using Registry = PluginRegistry<RefinementCriterion<2>>;
+    prm.enter_subsection("Mesh refinement");
+    prm.declare_entry("Initial global refinement", "0", Patterns::Integer(0),
+                      "Uniform refinements of the coarse mesh.");
+    prm.declare_entry("Initial adaptive refinement", "0", Patterns::Integer(0),
+                      "Adaptive refinements of the initial state (the "
+                      "initial condition is sampled anew on each mesh).");
+    prm.declare_entry("Time steps between refinement", "0",
+                      Patterns::Integer(0),
+                      "Adapt the mesh every this many steps (0: never).");
+    prm.declare_entry("Minimum level", "0", Patterns::Integer(0),
+                      "Coarsening stops at this level (levels count from "
+                      "the coarse mesh).");
+    prm.declare_entry("Maximum level", "0", Patterns::Integer(0),
+                      "Refinement stops at this level.");
+    prm.declare_entry("Refinement threshold", "0.05", Patterns::Double(0.),
+                      "Cells whose indicator is above this are refined "
+                      "(dimensionless).");
+    prm.declare_entry("Coarsening threshold", "0.01", Patterns::Double(0.),
+                      "Cells whose indicator is below this are coarsened.");
+    prm.declare_entry("Criteria", "free surface",
+                      Patterns::MultipleSelection(Registry::names()),
+                      "Refinement indicators:" + Registry::descriptions());
+    Registry::declare_all(prm);
+    prm.leave_subsection();
+  }
+
+  template <int dim>
+  void
+  AdaptiveRefinement<dim>::parse_parameters(ParameterHandler &prm)
+  {
+    using Registry = PluginRegistry<RefinementCriterion<dim>>;
+    prm.enter_subsection("Mesh refinement");
+    initial_global_refinement   = prm.get_integer("Initial global refinement");
+    initial_adaptive_refinement = prm.get_integer("Initial adaptive refinement");
+    frequency         = prm.get_integer("Time steps between refinement");
+    min_level         = prm.get_integer("Minimum level");
+    max_level         = prm.get_integer("Maximum level");
+    refine_threshold  = prm.get_double("Refinement threshold");
+    coarsen_threshold = prm.get_double("Coarsening threshold");
+    AssertThrow(coarsen_threshold <= refine_threshold,
+                ExcMessage("Mesh refinement: the coarsening threshold must "
+                           "not exceed the refinement threshold."));
+    if (frequency > 0 || initial_adaptive_refinement > 0)
+      AssertThrow(min_level <= max_level &&
+                    initial_global_refinement <= max_level,
+                  ExcMessage("Mesh refinement: need Minimum level <= "
+                             "Initial global refinement <= Maximum level."));
+    criteria.clear();
+    for (const auto &name :
+         Utilities::split_string_list(prm.get("Criteria")))
+      {
+        criteria.push_back(Registry::create(name));
+        prm.enter_subsection(Registry::subsection_name(name));
+        criteria.back()->parse_parameters(prm);
+        prm.leave_subsection();
+      }
+    prm.leave_subsection();
+  }
+
+  template <int dim>
+  bool
+  AdaptiveRefinement<dim>::mark(
+    parallel::distributed::Triangulation<dim> &tria,
+    const FiniteVolumeGeometry<dim> &          geometry,
+    const State<dim> &                         state,
+    const RunParameters &                      run,
+    const double                               p_ref) const
+  {
+    std::vector<double> e(geometry.cells.size(), 0.);
+    for (const auto &c : criteria)
+      {
+        const auto ec = c->indicator(geometry, state, run, p_ref);
+        for (unsigned int i = 0; i < e.size(); ++i)
+          e[i] = std::max(e[i], ec[i]);
+      }
+    unsigned int flagged = 0;
+    for (unsigned int i = 0; i < geometry.cells.size(); ++i)
+      {
+        const auto &cell = geometry.cells[i].iterator;
+        if (!geometry.cells[i].owned)
+          continue;
+        const unsigned int level = cell->level();
+        if (e[i] > refine_threshold && level < max_level)
+          {
+            cell->set_refine_flag();
+            ++flagged;
+          }
+        else if (e[i] < coarsen_threshold && level > min_level)
+          {
+            cell->set_coarsen_flag();
+            ++flagged;
+          }
+      }
+    // Also bring cells outside [min, max] back into range.
+    for (unsigned int i = 0; i < geometry.cells.size(); ++i)
+      if (geometry.cells[i].owned)
+        {
+          const auto &cell = geometry.cells[i].iterator;
+          if (static_cast<unsigned int>(cell->level()) < min_level)
+            {
+              cell->clear_coarsen_flag();
+              cell->set_refine_flag();
+              ++flagged;
+            }
+        }
+    return Utilities::MPI::sum(flagged, tria.get_communicator()) > 0;
+  }
+
+  template <int dim>
+  double
+  AdaptiveRefinement<dim>::execute(
+    parallel::distributed::Triangulation<dim> &tria,
+    const FiniteVolumeGeometry<dim> &          geometry,
+    State<dim> &                               state,
+    const RunParameters &                      run,
+    const std::function<void()> &              rebuild,
+    const std::function<void(State<dim> &)> &  exchange) const
+  {
+    const MPI_Comm comm = tria.get_communicator();
+    // Fields per active cell: phi, phi v (momentum per volume), p.
+    const unsigned int          nfields = dim + 2;
+    std::vector<Vector<double>> in(nfields,
+                                   Vector<double>(tria.n_active_cells()));
+    double volume_before = 0;
+    for (unsigned int i = 0; i < geometry.cells.size(); ++i)
+      if (geometry.cells[i].owned)
+        {
+          const unsigned int a = geometry.cells[i].iterator->active_cell_index();
+          in[0][a]             = state.phi[i];
+          for (unsigned int d = 0; d < dim; ++d)
+            in[1 + d][a] = state.phi[i] * state.velocity[i][d];
+          in[dim + 1][a] = state.pressure[i];
+          volume_before += state.phi[i] * geometry.cells[i].volume;
+        }
+    volume_before = Utilities::MPI::sum(volume_before, comm);
+
+    tria.prepare_coarsening_and_refinement();
+    parallel::distributed::CellDataTransfer<dim, dim, Vector<double>> transfer(
+      tria,
+      false,
+      &AdaptationStrategies::Refinement::preserve<dim, dim, double>,
+      [](const typename Triangulation<dim>::cell_iterator &parent,
+         const std::vector<double> &                       children) {
+        // Volume-weighted mean: conserves the solid volume exactly and can
+        // never exceed the largest child.
+        double sum = 0, volume = 0;
+        for (unsigned int c = 0; c < children.size(); ++c)
+          {
+            const double v = parent->child(c)->measure();
+            sum += v * children[c];
+            volume += v;
+          }
+        return sum / volume;
+      });
+    std::vector<const Vector<double> *> in_ptr;
+    for (const auto &v : in)
+      in_ptr.push_back(&v);
+    transfer.prepare_for_coarsening_and_refinement(in_ptr);
+    tria.execute_coarsening_and_refinement();
+    rebuild();
+
+    std::vector<Vector<double>> out(nfields,
+                                    Vector<double>(tria.n_active_cells()));
+    std::vector<Vector<double> *> out_ptr;
+    for (auto &v : out)
+      out_ptr.push_back(&v);
+    transfer.unpack(out_ptr);
+
+    state.resize(geometry.cells.size());
+    double volume_after = 0, room = 0;
+    for (unsigned int i = 0; i < geometry.cells.size(); ++i)
+      if (geometry.cells[i].owned)
+        {
+          const unsigned int a = geometry.cells[i].iterator->active_cell_index();
+          const double       phi = out[0][a];
+          state.phi[i]           = phi;
+          for (unsigned int d = 0; d < dim; ++d)
+            state.velocity[i][d] = phi > 0 ? out[1 + d][a] / phi : 0.;
+          state.pressure[i] = out[dim + 1][a];
+          volume_after += phi * geometry.cells[i].volume;
+        }
+    volume_after        = Utilities::MPI::sum(volume_after, comm);
+    const double deficit = volume_before - volume_after;
+
+    // Put a drift (curved boundaries only) back into the partly filled cells.
+    if (deficit != 0)
+      {
+        for (unsigned int i = 0; i < geometry.cells.size(); ++i)
+          if (geometry.cells[i].owned && state.phi[i] > 0)
+            room += geometry.cells[i].volume *
+                    (deficit > 0 ? run.phi_max - state.phi[i] : state.phi[i]);
+        room = Utilities::MPI::sum(room, comm);
+        if (room > std::abs(deficit))
+          {
+            const double alpha = deficit / room;
+            for (unsigned int i = 0; i < geometry.cells.size(); ++i)
+              if (geometry.cells[i].owned && state.phi[i] > 0)
+                state.phi[i] +=
+                  alpha *
+                  (deficit > 0 ? run.phi_max - state.phi[i] : state.phi[i]);
+          }
+      }
+    exchange(state);
+    return volume_before > 0 ? deficit / volume_before : 0.;
+  }
+
+  template class AdaptiveRefinement<2>;
+  template class AdaptiveRefinement<3>;
+} // namespace Sable
+
+SABLE_REGISTER_PLUGIN(Sable::RefinementCriterion,
+                      Sable::FreeSurfaceCriterion,
+                      "free surface",
+                      "largest jump of phi_s/phi_max across the faces")
+SABLE_REGISTER_PLUGIN(Sable::RefinementCriterion,
+                      Sable::SolidPressureCriterion,
+                      "solid pressure",
+                      "largest jump of p_s/p_ref across the faces")

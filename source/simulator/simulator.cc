@@ -1,0 +1,478 @@
+#include <deal.II/base/mpi.h>
+#include <deal.II/base/quadrature_lib.h>
+#include <deal.II/base/utilities.h>
+#include <deal.II/fe/fe_values.h>
+
+#include <sable/simulator/simulator.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <iomanip>
+
+namespace Sable
+{
+  using namespace dealii;
+
+  template <int dim>
+  void
+  Simulator<dim>::declare_parameters(ParameterHandler &prm)
+  {
+    RunParameters::declare_parameters(prm);
+    {
+      using Registry = PluginRegistry<Geometry<2>>;
+      prm.enter_subsection("Geometry");
+      prm.declare_entry("Model name", "box",
+                        Patterns::Selection(Registry::names()),
+                        "The domain:" + Registry::descriptions());
+      Registry::declare_all(prm);
+      prm.leave_subsection();
+    }
+    BoundaryConditions<2>::declare_parameters(prm);
+    InitialConditionParameters::declare_parameters(prm);
+    SolidPressureParameters::declare_parameters(prm);
+    AdaptiveRefinement<2>::declare_parameters(prm);
+    declare_postprocessor_parameters(prm);
+  }
+
+  template <int dim>
+  Simulator<dim>::Simulator(ParameterHandler &prm, const MPI_Comm comm)
+    : comm(comm)
+    , pcout(std::cout, Utilities::MPI::this_mpi_process(comm) == 0)
+    , triangulation(comm,
+                    typename Triangulation<dim>::MeshSmoothing(
+                      Triangulation<dim>::smoothing_on_refinement |
+                      Triangulation<dim>::smoothing_on_coarsening))
+    , fe(0)
+    , dof_handler(triangulation)
+    , timer(comm, pcout, TimerOutput::never, TimerOutput::wall_times)
+  {
+    run_parameters.parse_parameters(prm, dim);
+
+    prm.enter_subsection("Geometry");
+    {
+      const std::string name = prm.get("Model name");
+      geometry = PluginRegistry<Geometry<dim>>::create(name);
+      prm.enter_subsection(PluginRegistry<Geometry<dim>>::subsection_name(name));
+      geometry->parse_parameters(prm);
+      prm.leave_subsection();
+    }
+    prm.leave_subsection();
+    boundary_conditions.parse_parameters(prm);
+
+    prm.enter_subsection("Initial condition");
+    {
+      const std::string name = prm.get("Model name");
+      initial_condition = PluginRegistry<InitialCondition<dim>>::create(name);
+      prm.enter_subsection(
+        PluginRegistry<InitialCondition<dim>>::subsection_name(name));
+      initial_condition->parse_parameters(prm);
+      prm.leave_subsection();
+      auto v = Utilities::split_string_list(prm.get("Initial velocity"));
+      AssertThrow(v.size() >= dim,
+                  ExcMessage("Initial condition/Initial velocity needs " +
+                             std::to_string(dim) + " components."));
+      for (unsigned int d = 0; d < dim; ++d)
+        initial_velocity[d] = Utilities::string_to_double(v[d]);
+      samples = prm.get_integer("Samples per direction");
+    }
+    prm.leave_subsection();
+
+    prm.enter_subsection("Solid pressure");
+    qp_parameters.solver_name   = prm.get("Solver name");
+    qp_parameters.tolerance     = prm.get_double("Tolerance");
+    qp_parameters.fallback_name = prm.get("Fallback solver");
+    prm.leave_subsection();
+    qp_solver = create_solid_pressure_solver<dim>(prm, qp_parameters.solver_name);
+    if (qp_parameters.fallback_name != "none")
+      qp_fallback =
+        create_solid_pressure_solver<dim>(prm, qp_parameters.fallback_name);
+
+    refinement.parse_parameters(prm);
+
+    prm.enter_subsection("Postprocess");
+    for (const auto &name :
+         Utilities::split_string_list(prm.get("List of postprocessors")))
+      {
+        postprocessors.push_back(
+          PluginRegistry<Postprocessor<dim>>::create(name));
+        prm.enter_subsection(
+          PluginRegistry<Postprocessor<dim>>::subsection_name(name));
+        postprocessors.back()->parse_parameters(prm);
+        prm.leave_subsection();
+      }
+    prm.leave_subsection();
+
+    granular.initialize(run_parameters, boundary_conditions);
+    output.initialize(run_parameters);
+    double gn = 0;
+    for (const double g : run_parameters.gravity)
+      gn += g * g;
+    p_ref = run_parameters.phi_max *
+            (run_parameters.grain_density - run_parameters.fluid_density) *
+            std::max(std::sqrt(gn), 1e-3) * geometry->height();
+    qp.p_ref   = p_ref;
+    qp.phi_max = run_parameters.phi_max;
+  }
+
+  template <int dim>
+  void
+  Simulator<dim>::rebuild()
+  {
+    dof_handler.distribute_dofs(fe);
+    fv.reinit(dof_handler, boundary_conditions);
+    exchange.reinit(fv, comm);
+    qp.reinit(dof_handler, fv);
+    pressure_vector.reinit(fv.owned_dofs, comm);
+    state.resize(fv.cells.size());
+  }
+
+  template <int dim>
+  void
+  Simulator<dim>::set_initial_condition()
+  {
+    const QIterated<dim> quadrature(QMidpoint<1>(), samples);
+    FEValues<dim>        fe_values(fe, quadrature,
+                            update_quadrature_points | update_JxW_values);
+    double               worst = 0;
+    for (unsigned int c = 0; c < fv.cells.size(); ++c)
+      {
+        state.pressure[c] = 0;
+        if (!fv.cells[c].owned)
+          continue;
+        fe_values.reinit(fv.cells[c].iterator);
+        double sum = 0, volume = 0;
+        for (unsigned int q = 0; q < quadrature.size(); ++q)
+          {
+            sum += fe_values.JxW(q) *
+                   initial_condition->solid_fraction(
+                     fe_values.quadrature_point(q));
+            volume += fe_values.JxW(q);
+          }
+        state.phi[c]      = std::max(sum / volume, 0.);
+        worst             = std::max(worst, state.phi[c]);
+        state.velocity[c] = state.phi[c] > 0 ? initial_velocity :
+                                               Tensor<1, dim>();
+      }
+    worst = Utilities::MPI::max(worst, comm);
+    AssertThrow(worst <= run_parameters.phi_max * (1 + 1e-12),
+                ExcMessage("Initial condition: phi_s = " +
+                           std::to_string(worst) +
+                           " exceeds Material/Maximum packing fraction = " +
+                           std::to_string(run_parameters.phi_max) + "."));
+    exchange.update(state.phi);
+    exchange.update(state.velocity);
+    exchange.update(state.pressure);
+  }
+
+  template <int dim>
+  QPResult
+  Simulator<dim>::solve_solid_pressure()
+  {
+    for (unsigned int c = 0; c < fv.cells.size(); ++c)
+      if (fv.cells[c].owned)
+        pressure_vector[fv.cells[c].dof] = state.pressure[c];
+    pressure_vector.compress(VectorOperation::insert);
+    const TrilinosWrappers::MPI::Vector warm = pressure_vector;
+
+    QPResult result = qp_solver->solve(qp, pressure_vector);
+    if (result.residual > qp_parameters.tolerance && qp_fallback)
+      {
+        pcout << "  Solid pressure: " << qp_parameters.solver_name
+              << " ended at residual " << result.residual << " ("
+              << result.note << "); trying " << qp_parameters.fallback_name
+              << std::endl;
+        pressure_vector        = warm;
+        const unsigned int its = result.iterations;
+        result = qp_fallback->solve(qp, pressure_vector);
+        result.iterations += its;
+        result.note = "fallback " + qp_parameters.fallback_name;
+      }
+    if (result.residual > qp_parameters.tolerance)
+      {
+        output.write(dof_handler, fv, state);
+        AssertThrow(false,
+                    ExcMessage(
+                      "Solid pressure: the QP did not converge at step " +
+                      std::to_string(state.step + 1) + " (t = " +
+                      std::to_string(state.time) + "): residual " +
+                      std::to_string(result.residual) + " > tolerance " +
+                      std::to_string(qp_parameters.tolerance) +
+                      (result.note.empty() ? "" : "; " + result.note) +
+                      ". The last good state was written to the output "
+                      "directory."));
+      }
+    for (unsigned int c = 0; c < fv.cells.size(); ++c)
+      if (fv.cells[c].owned)
+        state.pressure[c] = pressure_vector[fv.cells[c].dof];
+    exchange.update(state.pressure);
+    return result;
+  }
+
+  template <int dim>
+  void
+  Simulator<dim>::advance()
+  {
+    const double previous_volume = stats.last("solid_volume");
+    {
+      TimerOutput::Scope t(timer, "time step");
+      state.dt = std::min(granular.stable_time_step(fv, state, comm),
+                          run_parameters.end_time - state.time);
+      state.dt = std::max(state.dt, 1e-14 * run_parameters.max_time_step);
+    }
+    {
+      TimerOutput::Scope t(timer, "granular predictor");
+      granular.predict(fv, state, state.dt, pressure_system);
+    }
+    QPResult qp_result;
+    {
+      TimerOutput::Scope t(timer, "solid pressure QP");
+      qp.assemble(pressure_system);
+      qp_result = solve_solid_pressure();
+    }
+    {
+      TimerOutput::Scope t(timer, "correction and transport");
+      granular.correct(fv, exchange, state.dt, state);
+    }
+    state.time += state.dt;
+    ++state.step;
+
+    // A NaN anywhere ends the run before it is written over good output.
+    bool finite = true;
+    for (unsigned int c = 0; c < fv.cells.size(); ++c)
+      if (fv.cells[c].owned)
+        finite = finite && std::isfinite(state.phi[c]) &&
+                 std::isfinite(state.velocity[c].norm()) &&
+                 std::isfinite(state.pressure[c]);
+    AssertThrow(Utilities::MPI::min(finite ? 1 : 0, comm) == 1,
+                ExcMessage("A NaN or Inf appeared in phi_s, v_s or p_s at "
+                           "step " + std::to_string(state.step) +
+                           "; the run stops (the output holds the last "
+                           "good state)."));
+
+    double drift = 0;
+    if (refinement.frequency > 0 && state.step % refinement.frequency == 0)
+      {
+        TimerOutput::Scope t(timer, "mesh refinement");
+        if (refinement.mark(triangulation, fv, state, run_parameters, p_ref))
+          drift = refinement.execute(
+            triangulation, fv, state, run_parameters,
+            [this]() { rebuild(); },
+            [this](State<dim> &s) {
+              exchange.update(s.phi);
+              exchange.update(s.velocity);
+              exchange.update(s.pressure);
+            });
+      }
+    {
+      TimerOutput::Scope t(timer, "statistics and postprocessing");
+      record(previous_volume, qp_result, drift);
+    }
+    if (state.time >= next_output_time - 1e-12 * run_parameters.end_time)
+      {
+        TimerOutput::Scope t(timer, "output");
+        output.write(dof_handler, fv, state);
+        next_output_time += run_parameters.output_interval;
+      }
+  }
+
+  template <int dim>
+  void
+  Simulator<dim>::record(const double    previous_volume,
+                         const QPResult &qp_result,
+                         const double    drift)
+  {
+    double volume = 0, phimin = 1e300, phimax = -1e300, pmax = 0, vmax = 0;
+    for (unsigned int c = 0; c < fv.cells.size(); ++c)
+      if (fv.cells[c].owned)
+        {
+          volume += state.phi[c] * fv.cells[c].volume;
+          phimin = std::min(phimin, state.phi[c]);
+          phimax = std::max(phimax, state.phi[c]);
+          pmax   = std::max(pmax, state.pressure[c]);
+          vmax   = std::max(vmax, state.velocity[c].norm());
+        }
+    volume = Utilities::MPI::sum(volume, comm);
+    phimin = Utilities::MPI::min(phimin, comm);
+    phimax = Utilities::MPI::max(phimax, comm);
+    pmax   = Utilities::MPI::max(pmax, comm);
+    vmax   = Utilities::MPI::max(vmax, comm);
+    qp_iterations_max = std::max(qp_iterations_max, qp_result.iterations);
+
+    stats.add("step", state.step);
+    stats.add("time", state.time);
+    stats.add("dt", state.dt);
+    stats.add("n_cells", triangulation.n_global_active_cells());
+    stats.add("solid_volume", volume);
+    stats.add("min_solid_fraction", phimin);
+    stats.add("max_solid_fraction", phimax);
+    stats.add("max_solid_pressure", pmax);
+    stats.add("max_solid_speed", vmax);
+    stats.add("qp_iterations", qp_result.iterations);
+    stats.add("qp_kkt_residual", qp_result.residual);
+    stats.add("outflow_volume", state.step ? granular.last_outflow() : 0.);
+    stats.add("inflow_volume", state.step ? granular.last_inflow() : 0.);
+    stats.add("refinement_volume_drift", drift);
+    stats.add("wall_time", wall_clock.wall_time());
+
+    // Volume lost to a curved-boundary drift that could not be put back
+    // counts as exchange; on straight-sided meshes the drift is zero.
+    const double exchange_volume =
+      state.step ? granular.last_inflow() - granular.last_outflow() : 0.;
+    const StepContext<dim> ctx{fv,
+                               state,
+                               run_parameters,
+                               p_ref,
+                               volume,
+                               state.step ? previous_volume : volume,
+                               exchange_volume,
+                               qp_result.residual,
+                               qp_parameters.tolerance};
+    for (auto &p : postprocessors)
+      p->execute(ctx, stats);
+    stats.end_row();
+  }
+
+  template <int dim>
+  void
+  Simulator<dim>::run()
+  {
+    const bool root = Utilities::MPI::this_mpi_process(comm) == 0;
+    if (root)
+      std::filesystem::create_directories(run_parameters.output_directory);
+    MPI_Barrier(comm);
+    stats.open(root ? run_parameters.output_directory + "/statistics.csv" :
+                      "");
+
+    {
+      TimerOutput::Scope t(timer, "setup");
+      geometry->create_coarse_mesh(triangulation);
+      const auto ids = triangulation.get_boundary_ids();
+      for (const unsigned int id : boundary_conditions.named_ids())
+        {
+          std::string known;
+          for (const auto i : ids)
+            known += (known.empty() ? "" : ", ") + std::to_string(i);
+          AssertThrow(std::find(ids.begin(), ids.end(), id) != ids.end(),
+                      ExcMessage("Boundary conditions: boundary id " +
+                                 std::to_string(id) +
+                                 " does not exist in this geometry (its ids "
+                                 "are " + known + ")."));
+        }
+      triangulation.refine_global(refinement.initial_global_refinement);
+      rebuild();
+      set_initial_condition();
+      for (unsigned int i = 0; i < refinement.initial_adaptive_refinement; ++i)
+        {
+          if (!refinement.mark(triangulation, fv, state, run_parameters, p_ref))
+            break;
+          triangulation.execute_coarsening_and_refinement();
+          rebuild();
+          set_initial_condition();
+        }
+    }
+
+    pcout << "Sable: " << run_parameters.case_name << '\n'
+          << "  dimension " << dim << ", " << Utilities::MPI::n_mpi_processes(comm)
+          << " MPI rank(s), " << triangulation.n_global_active_cells()
+          << " cells\n"
+          << "  solid-pressure QP: " << qp_solver->describe()
+          << (qp_fallback ? ", fallback " + qp_fallback->describe() : "")
+          << '\n'
+          << "  Stokes number: no fluid phase in this run (dry grains"
+          << (run_parameters.fluid_density > 0 ?
+                ", hydrostatic buoyancy only" :
+                "")
+          << "), St = infinity\n"
+          << "  output: " << run_parameters.output_directory << std::endl;
+
+    stats.add("step", 0);
+    record(0., QPResult(), 0.);
+    output.write(dof_handler, fv, state);
+    next_output_time = run_parameters.output_interval;
+
+    while (state.time < run_parameters.end_time * (1 - 1e-12) &&
+           state.step < run_parameters.max_steps)
+      {
+        advance();
+        if (state.step % run_parameters.progress_interval == 0)
+          {
+            const double elapsed = wall_clock.wall_time();
+            const double left =
+              elapsed * std::max(run_parameters.end_time - state.time, 0.) /
+              std::max(state.time, 1e-300);
+            pcout << "  step " << std::setw(6) << state.step
+                  << "  t = " << std::setprecision(4) << state.time
+                  << " s  dt = " << state.dt << " s  cells "
+                  << triangulation.n_global_active_cells() << "  QP "
+                  << stats.last("qp_iterations") << " it, residual "
+                  << stats.last("qp_kkt_residual") << "  about "
+                  << std::setprecision(3) << left << " s left" << std::endl;
+          }
+      }
+    if (state.time < next_output_time - run_parameters.output_interval + 1e-12)
+      {
+      }
+    output.write(dof_handler, fv, state);
+    if (run_parameters.testing)
+      write_testing_output();
+    pcout << "Sable: done, " << state.step << " steps to t = " << state.time
+          << " s, " << output.n_outputs() << " outputs." << std::endl;
+    if (!run_parameters.testing)
+      timer.print_wall_time_statistics(comm);
+  }
+
+  template <int dim>
+  void
+  Simulator<dim>::write_testing_output() const
+  {
+    if (Utilities::MPI::this_mpi_process(comm) != 0)
+      return;
+    std::ofstream out("output");
+    auto          six = [](const double x) {
+      std::ostringstream s;
+      s << std::setprecision(6) << x;
+      return s.str();
+    };
+    // Iteration counts as a range: the next power of two above the maximum.
+    unsigned int bucket = 1;
+    while (bucket < qp_iterations_max)
+      bucket *= 2;
+    out << "case: " << run_parameters.case_name << '\n'
+        << "dimension: " << dim << '\n'
+        << "steps: " << state.step << '\n'
+        << "time: " << six(state.time) << '\n'
+        << "cells: " << triangulation.n_global_active_cells() << '\n'
+        << "solid volume: " << six(stats.last("solid_volume")) << '\n'
+        << "max solid fraction: " << six(stats.last("max_solid_fraction"))
+        << '\n'
+        << "max solid pressure: " << six(stats.last("max_solid_pressure"))
+        << '\n'
+        << "qp iterations per step: at most " << bucket << '\n';
+    for (const auto &p : postprocessors)
+      p->summary(out);
+  }
+
+  void
+  run_case(const std::string &             filename,
+           const std::vector<std::string> &overrides,
+           const MPI_Comm                  comm)
+  {
+    ParameterHandler prm;
+    Simulator<2>::declare_parameters(prm);
+    read_parameters(prm, filename, overrides);
+    if (prm.get_integer("Dimension") == 2)
+      {
+        Simulator<2> simulator(prm, comm);
+        simulator.run();
+      }
+    else
+      {
+        Simulator<3> simulator(prm, comm);
+        simulator.run();
+      }
+  }
+
+  template class Simulator<2>;
+  template class Simulator<3>;
+} // namespace Sable

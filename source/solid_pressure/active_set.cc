@@ -1,0 +1,157 @@
+#include <deal.II/base/mpi.h>
+#include <deal.II/lac/solver_cg.h>
+#include <deal.II/lac/solver_control.h>
+#include <deal.II/lac/trilinos_precondition.h>
+
+#include <sable/solid_pressure/solver.h>
+
+namespace Sable
+{
+  using namespace dealii;
+
+  /**
+   * Primal-dual active set (a semismooth Newton method for
+   * min(p, A p - b) = 0, as in deal.II step-41), distributed: each outer
+   * iteration guesses the set P where p > 0 from p - (A p - b)/diag(A) > 0,
+   * solves A_PP p_P = b_P with p = 0 elsewhere by CG preconditioned with
+   * Trilinos ML AMG, and stops when the set no longer changes and the
+   * residual is below the tolerance. Warm-started from the last step's p_s,
+   * so in a steady flow it needs one or two outer iterations.
+   */
+  template <int dim>
+  class ActiveSetSolver : public SolidPressureSolver<dim>
+  {
+  public:
+    /** Declare the entries of subsection "Active set". */
+    static void
+    declare_parameters(ParameterHandler &prm)
+    {
+      prm.declare_entry("Maximum outer iterations", "50", Patterns::Integer(1),
+                        "Active-set updates before giving up.");
+      prm.declare_entry("Linear tolerance", "1e-12", Patterns::Double(0., 1.),
+                        "Relative tolerance of the inner CG solves.");
+      prm.declare_entry("Residual target", "1e-10", Patterns::Double(0., 1.),
+                        "Complementarity residual at which the outer loop "
+                        "stops once the set is unchanged (dimensionless).");
+    }
+
+    void
+    parse_parameters(ParameterHandler &prm) override
+    {
+      max_outer = prm.get_integer("Maximum outer iterations");
+      lin_tol   = prm.get_double("Linear tolerance");
+      target    = prm.get_double("Residual target");
+    }
+
+    std::string
+    describe() const override
+    {
+      return "active set (primal-dual, AMG-CG inner solves, distributed)";
+    }
+
+    QPResult
+    solve(const QuadraticProgram<dim> &qp,
+          TrilinosWrappers::MPI::Vector &p) override
+    {
+      const auto &   geometry = *qp.geometry;
+      const MPI_Comm comm     = qp.communicator;
+      QPResult       result;
+
+      TrilinosWrappers::MPI::Vector lambda(qp.rhs), rhs(qp.rhs),
+        ghosted(geometry.owned_dofs, geometry.relevant_dofs, comm);
+      std::vector<bool> mask(geometry.cells.size(), false);
+      unsigned int      inner = 0;
+
+      for (unsigned int outer = 1; outer <= max_outer; ++outer)
+        {
+          qp.matrix.vmult(lambda, p);
+          lambda -= qp.rhs;
+          // The new guess of P, with the ghost entries of the indicator.
+          TrilinosWrappers::MPI::Vector indicator(qp.rhs);
+          for (const auto i : geometry.owned_dofs)
+            indicator[i] =
+              (p[i] - lambda[i] / qp.diagonal[i] > 0 ? 1. : 0.);
+          indicator.compress(VectorOperation::insert);
+          ghosted = indicator;
+          unsigned int changes = 0;
+          for (unsigned int c = 0; c < geometry.cells.size(); ++c)
+            {
+              const bool in = ghosted[geometry.cells[c].dof] > 0.5;
+              if (geometry.cells[c].owned && in != mask[c])
+                ++changes;
+              mask[c] = in;
+            }
+          changes = Utilities::MPI::sum(changes, comm);
+          if (outer > 1 && changes == 0)
+            {
+              result.residual = qp.residual(p);
+              if (result.residual <= target)
+                {
+                  result.converged  = true;
+                  result.iterations = outer - 1;
+                  break;
+                }
+            }
+
+          qp.assemble_masked(mask, active_matrix);
+          unsigned int n_active = 0;
+          for (unsigned int c = 0; c < geometry.cells.size(); ++c)
+            if (geometry.cells[c].owned)
+              {
+                const auto i = geometry.cells[c].dof;
+                rhs[i]       = mask[c] ? qp.rhs[i] : 0.;
+                n_active += mask[c];
+              }
+          rhs.compress(VectorOperation::insert);
+          n_active = Utilities::MPI::sum(n_active, comm);
+          if (n_active == 0)
+            {
+              p = 0;
+              continue;
+            }
+          TrilinosWrappers::PreconditionAMG                 amg;
+          TrilinosWrappers::PreconditionAMG::AdditionalData data;
+          data.elliptic = true;
+          amg.initialize(active_matrix, data);
+          SolverControl control(2000,
+                                std::max(lin_tol * rhs.l2_norm(), 1e-300));
+          SolverCG<TrilinosWrappers::MPI::Vector> cg(control);
+          try
+            {
+              cg.solve(active_matrix, p, rhs, amg);
+            }
+          catch (const std::exception &)
+            {
+              result.note = "inner CG did not converge";
+              break;
+            }
+          inner += control.last_step();
+          for (const auto i : geometry.owned_dofs)
+            p[i] = std::max(static_cast<double>(p[i]), 0.);
+          p.compress(VectorOperation::insert);
+          result.iterations = outer;
+        }
+      result.residual = qp.residual(p);
+      if (!result.converged)
+        result.converged = result.residual <= target;
+      if (!result.converged && result.note.empty())
+        result.note = "active set did not settle in " +
+                      std::to_string(max_outer) + " iterations";
+      inner_iterations = inner;
+      return result;
+    }
+
+  private:
+    unsigned int                   max_outer = 50;
+    double                         lin_tol   = 1e-12;
+    double                         target    = 1e-10;
+    unsigned int                   inner_iterations = 0;
+    TrilinosWrappers::SparseMatrix active_matrix;
+  };
+} // namespace Sable
+
+SABLE_REGISTER_PLUGIN(Sable::SolidPressureSolver,
+                      Sable::ActiveSetSolver,
+                      "active set",
+                      "primal-dual active set with AMG-CG, distributed, "
+                      "warm-started")
