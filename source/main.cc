@@ -81,10 +81,28 @@ main(int argc, char *argv[])
         }
       Sable::run_case(file, overrides, MPI_COMM_WORLD);
     }
+  catch (const dealii::ExceptionBase &e)
+    {
+      // The message alone: the file, line and stack trace of the check are
+      // for developers and follow it.
+      if (root)
+        {
+          std::cerr << "\nSable: error: ";
+          e.print_info(std::cerr);
+          // Where the check sits, for a bug report.
+          const std::string full = e.what();
+          const auto        at   = full.find("An error occurred in line");
+          if (at != std::string::npos)
+            std::cerr << "\n(" << full.substr(at, full.find('\n', at) - at)
+                      << ")";
+          std::cerr << std::endl;
+        }
+      return 1;
+    }
   catch (const std::exception &e)
     {
       if (root)
-        std::cerr << "\nSable: error\n" << e.what() << std::endl;
+        std::cerr << "\nSable: error: " << e.what() << std::endl;
       return 1;
     }
   catch (...)

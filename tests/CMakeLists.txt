@@ -1,0 +1,18 @@
+# Sable's test suite: deal.II's pickup tests (name.prm or name.cc beside
+# name[.mpirun=N].output), plus the bad-input checks. Every test carries a
+# ctest LABELS property: 'fast' (CI) or 'validation' (long comparisons).
+set(TEST_TARGET sable-bin)
+set(TEST_LIBRARIES sable)
+set(TEST_TIME_LIMIT 600)
+
+# Label every test defined in the current directory.
+macro(sable_label_tests _label)
+  get_property(_tests DIRECTORY PROPERTY TESTS)
+  foreach(_t ${_tests})
+    set_tests_properties(${_t} PROPERTIES LABELS "${_label}")
+  endforeach()
+endmacro()
+
+add_subdirectory(granular)
+add_subdirectory(solid_pressure)
+add_subdirectory(input)

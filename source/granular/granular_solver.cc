@@ -71,7 +71,9 @@ namespace Sable
         const double pa   = state.phi[f.a];
         const double pb   = state.phi[f.b];
         const double pmax = std::max(pa, pb);
-        if (pmax <= 0)
+        // Traces of grains on both sides: nothing to move (and nothing to
+        // divide by).
+        if (pmax <= empty)
           continue;
         // Mass-weighted face velocity plus gravity as the difference of
         // g.x between the centroids.
@@ -106,7 +108,7 @@ namespace Sable
                            dt * (gravity * f.direction);
               break;
             case BoundaryKind::open:
-              if (pa > 0)
+              if (pa > empty)
                 {
                   const double u = f.normal * state.velocity[f.a] +
                                    dt * (gravity * f.direction);
@@ -148,11 +150,7 @@ namespace Sable
           out += bflux_pred[geometry.cell_bfaces[k]];
         const double V = cells[c].volume;
         system.predicted_phi[c] = state.phi[c] - dt * out / V;
-        // The tiny shift eps selects the smallest p_s where A is singular
-        // (a packed region without a free surface) and keeps a free fall
-        // free at round-off.
-        system.rhs[c] = V * (system.predicted_phi[c] - run.phi_max) -
-                        1e-12 * V * run.phi_max;
+        system.rhs[c] = V * (system.predicted_phi[c] - run.phi_max);
       }
   }
 
@@ -174,7 +172,7 @@ namespace Sable
       {
         const auto & f    = geometry.interior_faces[i];
         const double pmax = std::max(state.phi[f.a], state.phi[f.b]);
-        if (pmax <= 0)
+        if (pmax <= empty)
           continue;
         du[i] = -dt * (p[f.b] - p[f.a]) / (rho * pmax * f.distance);
         flux[i] += weight[i] * rho * pmax * du[i] * f.area;
@@ -183,7 +181,7 @@ namespace Sable
     for (unsigned int j = 0; j < bflux.size(); ++j)
       {
         const auto &f = geometry.boundary_faces[j];
-        if (f.kind == BoundaryKind::open && state.phi[f.a] > 0)
+        if (f.kind == BoundaryKind::open && state.phi[f.a] > empty)
           {
             const double d = dt * p[f.a] / (rho * state.phi[f.a] * f.distance);
             bdu[j]         = d;
@@ -216,8 +214,10 @@ namespace Sable
             // The impulse of a face is borne by the material on both sides:
             // a face to an (almost) empty cell is a free surface and counts
             // (almost) nothing.
-            const double w = f.area * f.distance *
-                             std::min(state.phi[f.a], state.phi[f.b]);
+            const double w =
+              f.area * f.distance *
+              std::min(1., std::min(state.phi[f.a], state.phi[f.b]) /
+                             state.phi[c]);
             if (w <= 0)
               continue;
             M += w * outer_product(f.direction, f.direction);
@@ -231,7 +231,7 @@ namespace Sable
             const auto &       f = geometry.boundary_faces[j];
             if (f.kind != BoundaryKind::wall)
               continue;
-            const double w = f.area * f.distance * state.phi[c];
+            const double w = f.area * f.distance;
             M += w * outer_product(f.direction, f.direction);
             r += w * bdu[j] * f.direction;
           }
@@ -288,8 +288,9 @@ namespace Sable
         const double   phi_new = phi_old - dt * dphi / V;
         Tensor<1, dim> m       = phi_old * v_new[c] - dt * dm / V;
         state.phi[c]           = phi_new;
-        state.velocity[c] =
-          (phi_new > empty * 1e-4 ? m / phi_new : Tensor<1, dim>());
+        // In (nearly) empty cells v_s is undefined: divide the momentum with
+        // a floor, so that traces of grains carry no velocity of their own.
+        state.velocity[c] = m / std::max(phi_new, empty);
       }
 
     // No-slip walls: the grains next to them take the wall's tangential

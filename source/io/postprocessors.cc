@@ -56,6 +56,10 @@ namespace Sable
       prm.declare_entry("Volume tolerance", "1e-12", Patterns::Double(0.),
                         "Allowed change of the solid volume per step beyond "
                         "the boundary fluxes, relative to the volume.");
+      prm.declare_entry("Transport tolerance", "1e-12", Patterns::Double(0.),
+                        "Allowed max |phi^{n+1} - (phi~ - A p / V)|: the "
+                        "transported field against the one the QP "
+                        "constrained (dimensionless).");
       prm.declare_entry("Check", "true", Patterns::Bool(),
                         "Stop the run when a bound is violated.");
     }
@@ -66,6 +70,7 @@ namespace Sable
       packing_tol  = prm.get_double("Packing tolerance");
       positive_tol = prm.get_double("Positivity tolerance");
       volume_tol   = prm.get_double("Volume tolerance");
+      transport_tol = prm.get_double("Transport tolerance");
       enforce      = prm.get_bool("Check");
     }
 
@@ -96,6 +101,8 @@ namespace Sable
       worst_negative = std::max(worst_negative, -phimin);
       worst_volume   = std::max(worst_volume, volume_error);
       worst_residual = std::max(worst_residual, ctx.qp_residual);
+      tolerance      = ctx.qp_tolerance;
+      worst_transport = std::max(worst_transport, ctx.transport_mismatch);
       min_pressure   = std::min(min_pressure, pmin);
       statistics.add("solid_volume_error", volume_error);
       ++steps;
@@ -120,6 +127,10 @@ namespace Sable
                              "by " + six(volume_error) +
                              " (relative) beyond the boundary fluxes, more "
                              "than " + six(volume_tol) + at));
+      AssertThrow(ctx.transport_mismatch <= transport_tol,
+                  ExcMessage("Invariant violated: the transported phi_s "
+                             "differs by " + six(ctx.transport_mismatch) +
+                             " from the field the QP constrained" + at));
       AssertThrow(ctx.qp_residual <= ctx.qp_tolerance,
                   ExcMessage("Invariant violated: QP residual " +
                              six(ctx.qp_residual) + " above " +
@@ -138,12 +149,16 @@ namespace Sable
           << '\n'
           << "invariants: solid volume error <= " << six(volume_tol) << ": "
           << (worst_volume <= volume_tol ? "yes" : "no") << '\n'
+          << "invariants: transported phi_s = constrained phi_s within "
+          << six(transport_tol) << ": "
+          << (worst_transport <= transport_tol ? "yes" : "no") << '\n'
           << "invariants: QP residual below tolerance: "
-          << (worst_residual <= 1e-6 ? "yes" : "no") << '\n';
+          << (worst_residual <= tolerance ? "yes" : "no") << '\n';
     }
 
   private:
     double       packing_tol = 1e-6, positive_tol = 1e-12, volume_tol = 1e-12;
+    double       transport_tol = 1e-12, worst_transport = 0, tolerance = 1e-6;
     bool         enforce        = true;
     double       worst_excess   = -1e300, worst_negative = -1e300;
     double       worst_volume   = 0, worst_residual = 0, min_pressure = 1e300;
@@ -200,7 +215,8 @@ namespace Sable
       for (unsigned int c = 0; c < cells.size(); ++c)
         if (cells[c].owned)
           {
-            vmax = std::max(vmax, ctx.state.velocity[c].norm());
+            if (ctx.state.phi[c] > 1e-6 * ctx.run.phi_max)
+              vmax = std::max(vmax, ctx.state.velocity[c].norm());
             const double y = cells[c].centroid * up;
             if (y >= H || y < base)
               continue;

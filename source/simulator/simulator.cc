@@ -84,7 +84,8 @@ namespace Sable
     qp_parameters.fallback_name = prm.get("Fallback solver");
     prm.leave_subsection();
     qp_solver = create_solid_pressure_solver<dim>(prm, qp_parameters.solver_name);
-    if (qp_parameters.fallback_name != "none")
+    if (qp_parameters.fallback_name != "none" &&
+        qp_parameters.fallback_name != qp_parameters.solver_name)
       qp_fallback =
         create_solid_pressure_solver<dim>(prm, qp_parameters.fallback_name);
 
@@ -230,10 +231,27 @@ namespace Sable
       qp.assemble(pressure_system);
       qp_result = solve_solid_pressure();
     }
+    // What the QP promises for phi^{n+1}: phi~ - (A p) / V, to be compared
+    // with the field that the transport really produces.
+    std::vector<double> promised(fv.cells.size(), 0.);
+    {
+      TrilinosWrappers::MPI::Vector Ap(qp.rhs);
+      qp.matrix.vmult(Ap, pressure_vector);
+      for (unsigned int c = 0; c < fv.cells.size(); ++c)
+        if (fv.cells[c].owned)
+          promised[c] = pressure_system.predicted_phi[c] -
+                        Ap[fv.cells[c].dof] / fv.cells[c].volume;
+    }
     {
       TimerOutput::Scope t(timer, "correction and transport");
       granular.correct(fv, exchange, state.dt, state);
     }
+    transport_mismatch = 0;
+    for (unsigned int c = 0; c < fv.cells.size(); ++c)
+      if (fv.cells[c].owned)
+        transport_mismatch =
+          std::max(transport_mismatch, std::abs(state.phi[c] - promised[c]));
+    transport_mismatch = Utilities::MPI::max(transport_mismatch, comm);
     state.time += state.dt;
     ++state.step;
 
@@ -290,7 +308,9 @@ namespace Sable
           phimin = std::min(phimin, state.phi[c]);
           phimax = std::max(phimax, state.phi[c]);
           pmax   = std::max(pmax, state.pressure[c]);
-          vmax   = std::max(vmax, state.velocity[c].norm());
+          if (state.phi[c] > GranularSolver<dim>::holding_fraction *
+                               run_parameters.phi_max)
+            vmax = std::max(vmax, state.velocity[c].norm());
         }
     volume = Utilities::MPI::sum(volume, comm);
     phimin = Utilities::MPI::min(phimin, comm);
@@ -313,6 +333,7 @@ namespace Sable
     stats.add("outflow_volume", state.step ? granular.last_outflow() : 0.);
     stats.add("inflow_volume", state.step ? granular.last_inflow() : 0.);
     stats.add("refinement_volume_drift", drift);
+    stats.add("qp_transport_mismatch", state.step ? transport_mismatch : 0.);
     stats.add("wall_time", wall_clock.wall_time());
 
     // Volume lost to a curved-boundary drift that could not be put back
@@ -327,7 +348,8 @@ namespace Sable
                                state.step ? previous_volume : volume,
                                exchange_volume,
                                qp_result.residual,
-                               qp_parameters.tolerance};
+                               qp_parameters.tolerance,
+                               state.step ? transport_mismatch : 0.};
     for (auto &p : postprocessors)
       p->execute(ctx, stats);
     stats.end_row();
@@ -434,10 +456,11 @@ namespace Sable
       s << std::setprecision(6) << x;
       return s.str();
     };
-    // Iteration counts as a range: the next power of two above the maximum.
-    unsigned int bucket = 1;
+    // Iteration counts as a range: the next power of four (at least 4) above
+    // the maximum, so that 1 and 2 ranks, or two machines, agree.
+    unsigned int bucket = 4;
     while (bucket < qp_iterations_max)
-      bucket *= 2;
+      bucket *= 4;
     out << "case: " << run_parameters.case_name << '\n'
         << "dimension: " << dim << '\n'
         << "steps: " << state.step << '\n'
@@ -461,16 +484,31 @@ namespace Sable
     ParameterHandler prm;
     Simulator<2>::declare_parameters(prm);
     read_parameters(prm, filename, overrides);
+    // Let the simulator be destroyed before an error propagates, so that
+    // its timers and files close normally.
+    std::exception_ptr error;
+    auto               run = [&](auto &simulator) {
+      try
+        {
+          simulator.run();
+        }
+      catch (...)
+        {
+          error = std::current_exception();
+        }
+    };
     if (prm.get_integer("Dimension") == 2)
       {
         Simulator<2> simulator(prm, comm);
-        simulator.run();
+        run(simulator);
       }
     else
       {
         Simulator<3> simulator(prm, comm);
-        simulator.run();
+        run(simulator);
       }
+    if (error)
+      std::rethrow_exception(error);
   }
 
   template class Simulator<2>;

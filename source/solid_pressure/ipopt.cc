@@ -390,21 +390,36 @@ namespace Sable
                                            scale[i])));
         return r;
       };
-      std::vector<bool> in(n);
+      // Primal-dual active-set steps from Ipopt's answer: P = {q - lambda /
+      // diag > 0}, solve A_PP q_P = b_P with q = 0 elsewhere, until P stays.
+      std::vector<double> diag(n, 1.);
       for (unsigned int i = 0; i < n; ++i)
-        in[i] = q[i] > 1e-8 * qmax;
-      std::vector<double> candidate(n, 0.);
-      // Solve on the set, drop the cells that came out negative, repeat: a
-      // few active-set steps that only shrink the set.
-      for (unsigned int pass = 0; pass < 10; ++pass)
+        for (unsigned int k = s.row_start[i]; k < s.row_start[i + 1]; ++k)
+          if (s.column[k] == i)
+            diag[i] = s.value[k];
+      std::vector<bool>   in(n, false);
+      std::vector<double> candidate(q), Aq(n);
+      for (unsigned int pass = 0; pass < 20; ++pass)
         {
+          s.vmult(candidate.data(), Aq.data());
+          bool changed = false;
+          for (unsigned int i = 0; i < n; ++i)
+            {
+              const bool now =
+                candidate[i] - (Aq[i] - s.b[i]) / diag[i] > 1e-14 * qmax;
+              changed = changed || now != in[i];
+              in[i]   = now;
+            }
+          if (!changed && pass > 0)
+            break;
           std::vector<int> index(n, -1);
           unsigned int     m = 0;
           for (unsigned int i = 0; i < n; ++i)
             if (in[i])
               index[i] = m++;
+          std::fill(candidate.begin(), candidate.end(), 0.);
           if (m == 0)
-            break;
+            continue;
           DynamicSparsityPattern dsp(m, m);
           for (unsigned int i = 0; i < n; ++i)
             if (index[i] >= 0)
@@ -440,22 +455,10 @@ namespace Sable
               note = "polish skipped (CG did not converge)";
               return;
             }
-          bool negative = false;
-          std::fill(candidate.begin(), candidate.end(), 0.);
           for (unsigned int i = 0; i < n; ++i)
             if (index[i] >= 0)
-              {
-                candidate[i] = x[index[i]];
-                // Round-off leaves -1e-17 where the exact answer is 0.
-                if (candidate[i] < -1e-12 * qmax)
-                  {
-                    in[i]    = false;
-                    negative = true;
-                  }
-                candidate[i] = std::max(candidate[i], 0.);
-              }
-          if (!negative)
-            break;
+              // Round-off leaves -1e-17 where the exact answer is 0.
+              candidate[i] = std::max(x[index[i]], 0.);
         }
       if (residual(candidate) < residual(q))
         q = candidate;

@@ -18,7 +18,7 @@ namespace Sable
    * The linear complementarity data of one step, on the owned cells:
    * V phi^{n+1} = V phi~ - A p with A = sum over faces of T_f (e_a - e_b)
    * (e_a - e_b)^T (plus T_f e_a e_a^T on open faces), and
-   * b = V (phi~ - phi_max) - eps V phi_max.
+   * b = V (phi~ - phi_max).
    */
   template <int dim>
   struct PressureSystem
@@ -105,6 +105,14 @@ namespace Sable
      * blends to the other side).
      */
     static constexpr double surface_fraction = 1e-3;
+
+    /**
+     * Cells with more than this fraction of phi_max hold grains; below it a
+     * cell holds at most traces (round-off pushed across a free surface),
+     * whose velocity is not a property of any material and is left out of
+     * the speed diagnostics.
+     */
+    static constexpr double holding_fraction = 1e-6;
 
   private:
     RunParameters                   run;

@@ -28,6 +28,11 @@ namespace Sable
     double boundary_exchange;
     /** Complementarity residual of the step's QP and its tolerance. */
     double qp_residual, qp_tolerance;
+    /**
+     * max |phi^{n+1} - (phi~ - A p / V)|: the transported field against what
+     * the QP constrained (invariant 6).
+     */
+    double transport_mismatch;
   };
 
   /**

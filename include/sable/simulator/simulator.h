@@ -103,6 +103,7 @@ namespace Sable
     double                                          next_output_time = 0;
     double                                          p_ref            = 1;
     unsigned int                                    qp_iterations_max = 0;
+    double                                          transport_mismatch = 0;
     dealii::Timer                                   wall_clock;
     dealii::TimerOutput                             timer;
   };

@@ -1,0 +1,25 @@
+# Bad input: each case must end with a non-zero exit and a message that names
+# the problem (checked by contrib/expect_failure.sh).
+set(_check ${CMAKE_SOURCE_DIR}/contrib/expect_failure.sh)
+set(_dir ${CMAKE_CURRENT_SOURCE_DIR})
+function(sable_bad_input _name _regex)
+  add_test(NAME input.${_name}
+    COMMAND bash ${_check} "${_regex}" $<TARGET_FILE:sable-bin> ${ARGN}
+    WORKING_DIRECTORY ${_dir})
+  set_tests_properties(input.${_name} PROPERTIES LABELS fast)
+endfunction()
+
+sable_bad_input(unknown_entry "No entry with name <Grain densty>"
+  ${_dir}/unknown_entry.prm)
+sable_bad_input(out_of_range "entry value 1.5 for the entry named Maximum packing fraction does not match"
+  ${_dir}/out_of_range.prm)
+sable_bad_input(missing_mesh "cannot open the mesh file <does-not-exist.msh>"
+  ${_dir}/missing_mesh.prm)
+sable_bad_input(missing_prm "Cannot open the parameter file <no-such-file.prm>"
+  no-such-file.prm)
+sable_bad_input(bad_override "does not name a valid entry"
+  ${_dir}/out_of_range.prm --set "Time stepping/End tme=1")
+sable_bad_input(unknown_boundary "boundary id 7 does not exist"
+  ${_dir}/unknown_boundary.prm)
+sable_bad_input(overfull_initial_condition "exceeds Material/Maximum packing fraction"
+  ${_dir}/overfull.prm)

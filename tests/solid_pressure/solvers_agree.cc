@@ -1,0 +1,57 @@
+// Ipopt (the reference) and the active-set solver give the same p_s on the
+// same QP, on a mesh with hanging nodes and on the disc: max |p_1 - p_2| /
+// p_ref below 1e-6 (Ipopt's accuracy after its polish is far better), both
+// complementarity residuals below 1e-8.
+#include <deal.II/base/parameter_handler.h>
+
+#include <sable/solid_pressure/solver.h>
+
+#include "qp_setup.h"
+
+#include <fstream>
+#include <iomanip>
+
+using namespace SableTest;
+
+void
+check(const bool disc, std::ostream &out)
+{
+  QPCase           c(disc, true);
+  ParameterHandler prm;
+  SolidPressureParameters::declare_parameters(prm);
+  auto ipopt  = create_solid_pressure_solver<2>(prm, "ipopt");
+  auto active = create_solid_pressure_solver<2>(prm, "active set");
+
+  TrilinosWrappers::MPI::Vector p1(c.qp.rhs), p2(c.qp.rhs);
+  p1                 = 0;
+  p2                 = 0;
+  const QPResult r1  = ipopt->solve(c.qp, p1);
+  const QPResult r2  = active->solve(c.qp, p2);
+  TrilinosWrappers::MPI::Vector d(p1);
+  d -= p2;
+  const double diff = d.linfty_norm() / c.qp.p_ref;
+  const bool   ok   = diff < 1e-6 && r1.residual < 1e-8 && r2.residual < 1e-8 &&
+                  p1.linfty_norm() > 0;
+  out << (disc ? "disc" : "box with hanging nodes") << ": "
+      << (c.hanging_faces() > 0 ? "hanging faces, " : "")
+      << "max p_s / p_ref = " << std::setprecision(6)
+      << p1.linfty_norm() / c.qp.p_ref << '\n'
+      << "  ipopt and active set agree to 1e-6 p_ref, residuals < 1e-8: "
+      << (ok ? "yes" : "no") << '\n';
+  AssertThrow(ok,
+              ExcMessage("The solvers disagree: max |dp|/p_ref = " +
+                         std::to_string(diff) + ", residuals " +
+                         std::to_string(r1.residual) + " and " +
+                         std::to_string(r2.residual)));
+}
+
+int
+main(int argc, char **argv)
+{
+  Utilities::MPI::MPI_InitFinalize mpi(argc, argv, 1);
+  std::ostringstream               out;
+  check(false, out);
+  check(true, out);
+  if (Utilities::MPI::this_mpi_process(MPI_COMM_WORLD) == 0)
+    std::ofstream("output") << out.str();
+}
