@@ -4,6 +4,7 @@
 #include <sable/core/parameters.h>
 
 #include <fstream>
+#include <sstream>
 
 namespace Sable
 {
@@ -182,12 +183,14 @@ namespace Sable
           {
             prm.set(path.back(), Utilities::trim(o.substr(eq + 1)));
           }
-        catch (const std::exception &e)
+        catch (const ExceptionBase &e)
           {
+            std::ostringstream why;
+            e.print_info(why);
             AssertThrow(false,
                         ExcMessage("The override --set <" + o +
                                    "> does not name a valid entry and "
-                                   "value:\n" + e.what()));
+                                   "value: " + Utilities::trim(why.str())));
           }
         for (unsigned int i = 0; i + 1 < path.size(); ++i)
           prm.leave_subsection();

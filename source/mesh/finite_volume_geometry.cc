@@ -38,6 +38,59 @@ namespace Sable
         n = -n;
       return n;
     }
+
+    /**
+     * Volume and centroid of the (bi/tri)linear cell spanned by its
+     * vertices, by 2-point Gauss quadrature of the exact Jacobian. A
+     * function of the vertices alone (no FEValues caching), so every rank
+     * gets the same bits for the same cell.
+     */
+    template <int dim, class CellIterator>
+    void
+    multilinear_moments(const CellIterator &cell,
+                        double &            volume,
+                        Point<dim> &        centroid)
+    {
+      const double g[2] = {0.5 - 0.5 / std::sqrt(3.), 0.5 + 0.5 / std::sqrt(3.)};
+      volume            = 0;
+      centroid          = Point<dim>();
+      const unsigned int nq = 1u << dim;
+      for (unsigned int q = 0; q < nq; ++q)
+        {
+          double xi[3];
+          for (unsigned int d = 0; d < dim; ++d)
+            xi[d] = g[(q >> d) & 1];
+          Point<dim>     x;
+          Tensor<2, dim> J;
+          for (unsigned int v = 0; v < nq; ++v)
+            {
+              double         N = 1;
+              Tensor<1, dim> dN;
+              for (unsigned int d = 0; d < dim; ++d)
+                {
+                  const bool   one = (v >> d) & 1;
+                  const double f   = one ? xi[d] : 1 - xi[d];
+                  N *= f;
+                }
+              for (unsigned int d = 0; d < dim; ++d)
+                {
+                  double p = 1;
+                  for (unsigned int e = 0; e < dim; ++e)
+                    if (e != d)
+                      p *= ((v >> e) & 1) ? xi[e] : 1 - xi[e];
+                  dN[d] = ((v >> d) & 1) ? p : -p;
+                }
+              x += N * cell->vertex(v);
+              for (unsigned int i = 0; i < dim; ++i)
+                for (unsigned int j = 0; j < dim; ++j)
+                  J[i][j] += cell->vertex(v)[i] * dN[j];
+            }
+          const double w = std::abs(determinant(J)) / nq;
+          volume += w;
+          centroid += w * x;
+        }
+      centroid /= volume;
+    }
   } // namespace
 
   template <int dim>
@@ -56,28 +109,17 @@ namespace Sable
     boundary_faces.clear();
     local_index.assign(tria.n_active_cells(), -1);
 
-    FEValues<dim> fe_values(dof_handler.get_fe(),
-                            QGauss<dim>(2),
-                            update_quadrature_points | update_JxW_values);
     std::vector<types::global_dof_index> dof(1);
     double                               h_local = 1e300;
     for (const auto &cell : dof_handler.active_cell_iterators())
       if (cell->is_locally_owned() || cell->is_ghost())
         {
-          fe_values.reinit(cell);
           cell->get_dof_indices(dof);
           Cell c;
           c.iterator = cell;
           c.dof      = dof[0];
           c.owned    = cell->is_locally_owned();
-          c.volume   = 0;
-          c.centroid = Point<dim>();
-          for (unsigned int q = 0; q < fe_values.n_quadrature_points; ++q)
-            {
-              c.volume += fe_values.JxW(q);
-              c.centroid += fe_values.JxW(q) * fe_values.quadrature_point(q);
-            }
-          c.centroid /= c.volume;
+          multilinear_moments<dim>(cell, c.volume, c.centroid);
           c.h = cell->minimum_vertex_distance();
           if (c.owned)
             h_local = std::min(h_local, c.h);

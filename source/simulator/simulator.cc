@@ -469,8 +469,6 @@ namespace Sable
         << "solid volume: " << six(stats.last("solid_volume")) << '\n'
         << "max solid fraction: " << six(stats.last("max_solid_fraction"))
         << '\n'
-        << "max solid pressure: " << six(stats.last("max_solid_pressure"))
-        << '\n'
         << "qp iterations per step: at most " << bucket << '\n';
     for (const auto &p : postprocessors)
       p->summary(out);

@@ -18,8 +18,10 @@ sable_bad_input(missing_mesh "cannot open the mesh file <does-not-exist.msh>"
 sable_bad_input(missing_prm "Cannot open the parameter file <no-such-file.prm>"
   no-such-file.prm)
 sable_bad_input(bad_override "does not name a valid entry"
-  ${_dir}/out_of_range.prm --set "Time stepping/End tme=1")
+  ${_dir}/valid.prm --set "Time stepping/End tme=1")
 sable_bad_input(unknown_boundary "boundary id 7 does not exist"
   ${_dir}/unknown_boundary.prm)
 sable_bad_input(overfull_initial_condition "exceeds Material/Maximum packing fraction"
   ${_dir}/overfull.prm)
+sable_bad_input(bad_dimension "override --set <Dimension=4> does not name a valid entry and value: The string <4> does not match the given pattern"
+  ${_dir}/valid.prm --set "Dimension=4")

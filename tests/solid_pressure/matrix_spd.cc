@@ -50,9 +50,9 @@ check(const bool disc, std::ostream &out)
       << (kernel < 1e-14 ? "yes" : "no") << '\n';
   AssertThrow(sym && psd && kernel < 1e-14,
               ExcMessage("A is not symmetric positive semidefinite: "
-                         "asymmetry " + std::to_string(worst_asym) +
-                         ", negativity " + std::to_string(worst_neg) +
-                         ", |A 1| " + std::to_string(kernel)));
+                         "asymmetry " + std::to_string(worst_asym * 1e16) + "e-16" +
+                         ", negativity " + std::to_string(worst_neg * 1e16) + "e-16" +
+                         ", |A 1| " + std::to_string(kernel * 1e16) + "e-16"));
 }
 
 int
