@@ -2,18 +2,77 @@
 
 #include <sable/simulator/simulator.h>
 
+#include <boost/property_tree/ptree.hpp>
+#include <boost/property_tree/xml_parser.hpp>
+
 #include <iostream>
+#include <sstream>
 
 namespace
 {
+  /** ParameterHandler's XML names encode every other character as _XX. */
+  std::string
+  demangle(const std::string &s)
+  {
+    std::string out;
+    for (unsigned int i = 0; i < s.size(); ++i)
+      if (s[i] == '_' && i + 2 < s.size())
+        {
+          out += static_cast<char>(std::stoi(s.substr(i + 1, 2), nullptr, 16));
+          i += 2;
+        }
+      else
+        out += s[i];
+    return out;
+  }
+
+  /** One markdown section per subsection: entry, default, pattern, help. */
+  void
+  print_markdown(const boost::property_tree::ptree &tree,
+                 const std::string &                path,
+                 std::ostream &                     out)
+  {
+    bool header = false;
+    for (const auto &child : tree)
+      if (child.second.get_optional<std::string>("value"))
+        {
+          if (!header)
+            {
+              out << "\n## " << (path.empty() ? "(top level)" : path)
+                  << "\n\n| Entry | Default | Pattern | Help |\n|---|---|---|---|\n";
+              header = true;
+            }
+          auto cell = [](std::string t) {
+            std::string r;
+            for (const char c : t)
+              r += (c == '|' ? std::string("\\|") :
+                    c == '\n' ? std::string(" ") : std::string(1, c));
+            return r;
+          };
+          out << "| " << demangle(child.first) << " | `"
+              << cell(child.second.get<std::string>("default_value")) << "` | "
+              << cell(child.second.get<std::string>("pattern_description"))
+              << " | " << cell(child.second.get<std::string>("documentation"))
+              << " |\n";
+        }
+    for (const auto &child : tree)
+      if (!child.second.get_optional<std::string>("value"))
+        print_markdown(child.second,
+                       (path.empty() ? "" : path + " / ") +
+                         demangle(child.first),
+                       out);
+  }
+
   void
   print_usage()
   {
     std::cout
       << "Usage: sable [options] case.prm [--set \"Section/Entry=value\"]...\n"
          "  --help                 this text\n"
-         "  --print-parameters     every entry with its pattern, default and "
-         "help\n"
+         "  --print-parameters     every entry with its default and help, as a "
+         "prm file\n"
+         "  --print-parameters markdown   the same with the patterns, as the "
+         "reference in doc/\n"
          "  --set \"A/B/Entry=v\"    override one entry of the file (may be "
          "repeated)\n"
          "Run with mpirun -np N sable case.prm for N ranks.\n";
@@ -46,9 +105,20 @@ main(int argc, char *argv[])
             {
               dealii::ParameterHandler prm;
               Sable::Simulator<2>::declare_parameters(prm);
-              if (root)
+              const bool markdown =
+                i + 1 < argc && std::string(argv[i + 1]) == "markdown";
+              if (root && !markdown)
                 prm.print_parameters(std::cout,
-                                     dealii::ParameterHandler::Description);
+                                     dealii::ParameterHandler::PRM);
+              else if (root)
+                {
+                  std::stringstream xml;
+                  prm.print_parameters(xml, dealii::ParameterHandler::XML);
+                  boost::property_tree::ptree tree;
+                  boost::property_tree::read_xml(xml, tree);
+                  print_markdown(tree.get_child("ParameterHandler"), "",
+                                 std::cout);
+                }
               return 0;
             }
           else if (a == "--set")

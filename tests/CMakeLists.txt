@@ -16,3 +16,9 @@ endmacro()
 add_subdirectory(granular)
 add_subdirectory(solid_pressure)
 add_subdirectory(input)
+
+# The parameter reference in doc/ is generated from the code; it must match.
+add_test(NAME doc.parameter_reference
+  COMMAND bash ${CMAKE_SOURCE_DIR}/contrib/parameter_doc.sh
+          $<TARGET_FILE:sable-bin> --check)
+set_tests_properties(doc.parameter_reference PROPERTIES LABELS fast)

@@ -24,7 +24,7 @@ namespace Sable
     prm.declare_entry("Output directory",
                       "output-sable",
                       Patterns::DirectoryName(),
-                      "Folder for fields, statistics.csv and checkpoints. "
+                      "Folder for the fields and statistics.csv. "
                       "Created if missing; files of an earlier run in it are "
                       "overwritten only when the new run writes them.");
     prm.declare_entry("Testing",
