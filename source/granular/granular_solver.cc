@@ -46,6 +46,7 @@ namespace Sable
   template <int dim>
   void
   GranularSolver<dim>::predict(const FiniteVolumeGeometry<dim> &geometry,
+                               GhostExchange<dim> &             exchange,
                                const State<dim> &               state,
                                const double                     dt,
                                PressureSystem<dim> &            system)
@@ -57,6 +58,7 @@ namespace Sable
     const auto   nbf    = geometry.boundary_faces.size();
 
     u_pred.assign(nfaces, 0.);
+    surface.assign(nfaces, 0.);
     flux_pred.assign(nfaces, 0.);
     weight.assign(nfaces, 0.);
     bu_pred.assign(nbf, 0.);
@@ -91,6 +93,8 @@ namespace Sable
         const double other  = (u > 0 ? pb : pa);
         const double blend  = std::max(0., 1. - up / (surface_fraction * run.phi_max));
         const double pushed = up + (std::max(other, up) - up) * blend;
+        // A free surface only where one side holds much more than the other.
+        surface[i] = blend * (1. - up / std::max(other, up));
         weight[i]           = pushed / (rho * pmax);
         system.interior_transmissibility[i] =
           dt * dt * f.area * weight[i] / f.distance;
@@ -127,6 +131,32 @@ namespace Sable
               break;
           }
       }
+
+    // Positivity: no cell may send more in the predictor than it holds
+    // (upwind transport alone guarantees it only for CFL <= 1/(2 dim)). The
+    // outflows of a donor are scaled down together; done before the QP, so
+    // the constraint still acts on exactly the fluxes that are transported.
+    {
+      std::vector<double> out(cells.size(), 0.), factor(cells.size(), 1.);
+      for (unsigned int i = 0; i < nfaces; ++i)
+        out[flux_pred[i] > 0 ? geometry.interior_faces[i].a :
+                               geometry.interior_faces[i].b] +=
+          std::abs(flux_pred[i]);
+      for (unsigned int j = 0; j < nbf; ++j)
+        if (bflux_pred[j] > 0)
+          out[geometry.boundary_faces[j].a] += bflux_pred[j];
+      for (unsigned int c = 0; c < cells.size(); ++c)
+        if (cells[c].owned && dt * out[c] > state.phi[c] * cells[c].volume)
+          factor[c] = state.phi[c] * cells[c].volume / (dt * out[c]);
+      exchange.update(factor);
+      for (unsigned int i = 0; i < nfaces; ++i)
+        flux_pred[i] *= factor[flux_pred[i] > 0 ?
+                                 geometry.interior_faces[i].a :
+                                 geometry.interior_faces[i].b];
+      for (unsigned int j = 0; j < nbf; ++j)
+        if (bflux_pred[j] > 0)
+          bflux_pred[j] *= factor[geometry.boundary_faces[j].a];
+    }
 
     // phi~ and b on the owned cells.
     system.rhs.assign(cells.size(), 0.);
@@ -166,16 +196,28 @@ namespace Sable
     const double empty = empty_fraction * run.phi_max;
     const auto & p     = state.pressure;
 
-    // Corrected fluxes and the pressure impulse on each face.
-    std::vector<double> flux(flux_pred), du(u_pred.size(), 0.);
+    // Corrected fluxes and the final velocity of the material on each face.
+    std::vector<double> flux(flux_pred), du(u_pred.size(), 0.),
+      u_material(u_pred.size(), 0.);
     for (unsigned int i = 0; i < flux.size(); ++i)
       {
         const auto & f    = geometry.interior_faces[i];
         const double pmax = std::max(state.phi[f.a], state.phi[f.b]);
         if (pmax <= empty)
           continue;
-        du[i] = -dt * (p[f.b] - p[f.a]) / (rho * pmax * f.distance);
-        flux[i] += weight[i] * rho * pmax * du[i] * f.area;
+        const double dp = -dt * (p[f.b] - p[f.a]) / (rho * pmax * f.distance);
+        flux[i] += weight[i] * rho * pmax * dp * f.area;
+        // The face velocity the moving material really has: its flux over
+        // its upwind fraction. Where the upwind weight is not blended this
+        // is u~ + dp; at a free surface it is what holds a thin layer resting
+        // on a packed bed (zero flux).
+        // The velocity of the predictor's upwind material after the
+        // correction, from the fraction of its predicted flux that is left:
+        // between 0 (stopped, or pushed back) and u~.
+        du[i]                = dp;
+        const double f_pred  = flux_pred[i];
+        const double left    = f_pred != 0 ? flux[i] / f_pred : 1.;
+        u_material[i]        = std::clamp(left, 0., 1.) * u_pred[i];
       }
     std::vector<double> bflux(bflux_pred), bdu(bu_pred.size(), 0.);
     for (unsigned int j = 0; j < bflux.size(); ++j)
@@ -205,6 +247,7 @@ namespace Sable
         v_new[c] += dt * gravity;
         Tensor<2, dim> M;
         Tensor<1, dim> r;
+        double         largest = 0;
         for (unsigned int k = geometry.cell_face_start[c];
              k < geometry.cell_face_start[c + 1];
              ++k)
@@ -213,15 +256,25 @@ namespace Sable
             const auto &       f = geometry.interior_faces[i];
             // The impulse of a face is borne by the material on both sides:
             // a face to an (almost) empty cell is a free surface and counts
-            // (almost) nothing.
+            // (almost) nothing for the dense side; for the thin side it is
+            // what it rests on.
             const double w =
               f.area * f.distance *
               std::min(1., std::min(state.phi[f.a], state.phi[f.b]) /
                              state.phi[c]);
             if (w <= 0)
               continue;
+            // At a free surface (blended weight) the thin side takes the
+            // velocity its flux implies, relative to its own: that is what
+            // holds a thin layer resting on a packed bed. Elsewhere both
+            // sides take the pressure impulse.
+            const double own = f.normal * state.velocity[c] +
+                               dt * (gravity * f.direction);
+            const double impulse =
+              du[i] + surface[i] * (u_material[i] - own - du[i]);
             M += w * outer_product(f.direction, f.direction);
-            r += w * du[i] * f.direction;
+            r += w * impulse * f.direction;
+            largest = std::max(largest, std::abs(impulse));
           }
         for (unsigned int k = geometry.cell_bface_start[c];
              k < geometry.cell_bface_start[c + 1];
@@ -234,6 +287,7 @@ namespace Sable
             const double w = f.area * f.distance;
             M += w * outer_product(f.direction, f.direction);
             r += w * bdu[j] * f.direction;
+            largest = std::max(largest, std::abs(bdu[j]));
           }
         const double tr = trace(M);
         if (tr > 0)
@@ -241,7 +295,15 @@ namespace Sable
             // Regularised so that directions without faces get no impulse.
             for (unsigned int d = 0; d < dim; ++d)
               M[d][d] += 1e-10 * tr;
-            v_new[c] += invert(M) * r;
+            // A fit to face values never exceeds them by more than sqrt(dim)
+            // when the faces span the space; on a cell where the weighted
+            // faces nearly line up the fit is ill-conditioned, and this
+            // bound keeps it from inventing an impulse.
+            Tensor<1, dim> dv    = invert(M) * r;
+            const double   bound = std::sqrt(double(dim)) * largest;
+            if (dv.norm() > bound)
+              dv *= bound / dv.norm();
+            v_new[c] += dv;
           }
       }
     exchange.update(v_new);

@@ -24,7 +24,10 @@ namespace Sable
                           const State<dim> &                state)
   {
     if (format == OutputFormat::none)
-      return;
+      {
+        last_written = state.time;
+        return;
+      }
     const auto &       tria = dof_handler.get_triangulation();
     const MPI_Comm     comm = dof_handler.get_communicator();
     const unsigned int n    = tria.n_active_cells();
@@ -70,8 +73,10 @@ namespace Sable
       }
     else
       {
+        // Keep duplicate vertices: the fields are cell-wise, and merging
+        // vertices would average neighbouring cells.
         DataOutBase::DataOutFilter filter(
-          DataOutBase::DataOutFilterFlags(true, true));
+          DataOutBase::DataOutFilterFlags(false, true));
         data_out.write_filtered_data(filter);
         const std::string h5 =
           "solution-" + Utilities::int_to_string(counter, 5) + ".h5";
@@ -83,6 +88,7 @@ namespace Sable
                                  comm);
       }
     ++counter;
+    last_written = state.time;
   }
 
   template class FieldOutput<2>;

@@ -38,10 +38,11 @@ namespace Sable
                       "phi_s of the entering grains (dimensionless, at most "
                       "the maximum packing fraction).");
     prm.declare_entry("Inflow velocity",
-                      "0,-1",
+                      "",
                       Patterns::Anything(),
                       "Comma-separated velocity of the entering grains, in "
-                      "m/s (dim components).");
+                      "m/s (dim components); needed when there are inflow "
+                      "boundaries.");
     prm.declare_entry("No slip boundaries",
                       "",
                       Patterns::List(Patterns::Integer(0)),
@@ -78,11 +79,14 @@ namespace Sable
     rotating_ids = parse_ids(prm.get("Rotating boundaries"),
                              "Boundary conditions/Rotating boundaries");
     inflow_solid_fraction = prm.get_double("Inflow solid fraction");
-    const auto v          = parse_doubles(prm.get("Inflow velocity"),
-                                 dim,
-                                 "Boundary conditions/Inflow velocity");
-    for (unsigned int d = 0; d < dim; ++d)
-      inflow_velocity[d] = v[d];
+    if (!inflow_ids.empty() || !Utilities::trim(prm.get("Inflow velocity")).empty())
+      {
+        const auto v = parse_doubles(prm.get("Inflow velocity"),
+                                     dim,
+                                     "Boundary conditions/Inflow velocity");
+        for (unsigned int d = 0; d < dim; ++d)
+          inflow_velocity[d] = v[d];
+      }
     angular_velocity = prm.get_double("Angular velocity");
     const auto c     = parse_doubles(prm.get("Rotation center"),
                                  2,

@@ -277,23 +277,27 @@ namespace Sable
     volume_after        = Utilities::MPI::sum(volume_after, comm);
     const double deficit = volume_before - volume_after;
 
-    // Put a drift (curved boundaries only) back into the partly filled cells.
+    // Put a drift (curved boundaries only) back where the grains are: a
+    // deficit in proportion to phi (phi_max - phi), a surplus in proportion
+    // to phi^2, so that traces get (almost) nothing, phi stays within
+    // [0, phi_max] and the solid volume is restored exactly.
+    auto share = [&](const double phi) {
+      return deficit > 0 ? phi * (run.phi_max - phi) / run.phi_max :
+                           phi * phi / run.phi_max;
+    };
     if (deficit != 0)
       {
         for (unsigned int i = 0; i < geometry.cells.size(); ++i)
-          if (geometry.cells[i].owned && state.phi[i] > 0)
-            room += geometry.cells[i].volume *
-                    (deficit > 0 ? run.phi_max - state.phi[i] : state.phi[i]);
+          if (geometry.cells[i].owned)
+            room += geometry.cells[i].volume * share(state.phi[i]);
         room = Utilities::MPI::sum(room, comm);
-        if (room > std::abs(deficit))
-          {
-            const double alpha = deficit / room;
-            for (unsigned int i = 0; i < geometry.cells.size(); ++i)
-              if (geometry.cells[i].owned && state.phi[i] > 0)
-                state.phi[i] +=
-                  alpha *
-                  (deficit > 0 ? run.phi_max - state.phi[i] : state.phi[i]);
-          }
+        // alpha share(phi) <= phi_max - phi (deficit) or <= phi (surplus)
+        // needs |alpha| <= phi_max / phi_max = 1.
+        const double alpha = room > 0 ? deficit / room : 0.;
+        if (std::abs(alpha) <= 1)
+          for (unsigned int i = 0; i < geometry.cells.size(); ++i)
+            if (geometry.cells[i].owned)
+              state.phi[i] += alpha * share(state.phi[i]);
       }
     exchange(state);
     return volume_before > 0 ? deficit / volume_before : 0.;

@@ -223,7 +223,7 @@ namespace Sable
     }
     {
       TimerOutput::Scope t(timer, "granular predictor");
-      granular.predict(fv, state, state.dt, pressure_system);
+      granular.predict(fv, exchange, state, state.dt, pressure_system);
     }
     QPResult qp_result;
     {
@@ -432,10 +432,9 @@ namespace Sable
                   << std::setprecision(3) << left << " s left" << std::endl;
           }
       }
-    if (state.time < next_output_time - run_parameters.output_interval + 1e-12)
-      {
-      }
-    output.write(dof_handler, fv, state);
+    // The final state, unless the last step just wrote it.
+    if (output.last_time() < state.time)
+      output.write(dof_handler, fv, state);
     if (run_parameters.testing)
       write_testing_output();
     pcout << "Sable: done, " << state.step << " steps to t = " << state.time

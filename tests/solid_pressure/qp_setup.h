@@ -82,7 +82,7 @@ namespace SableTest
         }
       run.gravity = {0., -9.81};
       granular.initialize(run, bc);
-      granular.predict(geometry, state, 1e-3, system);
+      granular.predict(geometry, exchange, state, 1e-3, system);
       qp.p_ref   = 0.6 * 2500 * 9.81 * (disc ? 0.2 : 1.);
       qp.phi_max = 0.6;
       qp.reinit(dof_handler, geometry);

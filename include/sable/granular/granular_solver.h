@@ -68,6 +68,7 @@ namespace Sable
     /** Step 1: the predictor and the pressure system, for time step dt. */
     void
     predict(const FiniteVolumeGeometry<dim> &geometry,
+            GhostExchange<dim> &             exchange,
             const State<dim> &               state,
             const double                     dt,
             PressureSystem<dim> &            system);
@@ -121,6 +122,8 @@ namespace Sable
 
     // Per-face data of the current step.
     std::vector<double> u_pred, flux_pred, weight;
+    /** How much of a free surface each face is (0: none, 1: fully). */
+    std::vector<double> surface;
     std::vector<double> bu_pred, bflux_pred, bweight;
     double              outflow = 0, inflow = 0;
   };

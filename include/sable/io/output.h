@@ -33,6 +33,13 @@ namespace Sable
           const FiniteVolumeGeometry<dim> &geometry,
           const State<dim> &               state);
 
+    /** Time of the last output (-1 before the first). */
+    double
+    last_time() const
+    {
+      return last_written;
+    }
+
     /** Number of outputs written so far. */
     unsigned int
     n_outputs() const
@@ -44,6 +51,7 @@ namespace Sable
     std::string                                       directory;
     OutputFormat                                      format = OutputFormat::vtu;
     unsigned int                                      counter = 0;
+    double                                            last_written = -1;
     std::vector<std::pair<double, std::string>>       pvd_records;
     std::vector<dealii::XDMFEntry>                    xdmf_entries;
   };
