@@ -69,10 +69,11 @@ namespace
     std::cout
       << "Usage: sable [options] case.prm [--set \"Section/Entry=value\"]...\n"
          "  --help                 this text\n"
-         "  --print-parameters     every entry with its default and help, as a "
+         "  --print-parameters     every entry with its default, pattern and "
+         "help\n"
+         "                         (the text of doc/parameters.md)\n"
+         "  --print-parameters prm every entry with its default and help, as a "
          "prm file\n"
-         "  --print-parameters markdown   the same with the patterns, as the "
-         "reference in doc/\n"
          "  --set \"A/B/Entry=v\"    override one entry of the file (may be "
          "repeated)\n"
          "Run with mpirun -np N sable case.prm for N ranks.\n";
@@ -105,9 +106,9 @@ main(int argc, char *argv[])
             {
               dealii::ParameterHandler prm;
               Sable::Simulator<2>::declare_parameters(prm);
-              const bool markdown =
-                i + 1 < argc && std::string(argv[i + 1]) == "markdown";
-              if (root && !markdown)
+              const bool prm_style =
+                i + 1 < argc && std::string(argv[i + 1]) == "prm";
+              if (root && prm_style)
                 prm.print_parameters(std::cout,
                                      dealii::ParameterHandler::PRM);
               else if (root)

@@ -105,6 +105,8 @@ namespace Sable
     prm.leave_subsection();
 
     granular.initialize(run_parameters, boundary_conditions);
+    for (const unsigned int id : boundary_conditions.inflow_boundaries())
+      inflow_ids += (inflow_ids.empty() ? "" : ", ") + std::to_string(id);
     output.initialize(run_parameters);
     double gn = 0;
     for (const double g : run_parameters.gravity)
@@ -176,6 +178,37 @@ namespace Sable
     pressure_vector.compress(VectorOperation::insert);
     const TrilinosWrappers::MPI::Vector warm = pressure_vector;
 
+    // sum_K (A p)_K only counts the open faces, so without an open boundary
+    // the constraint needs sum_K b_K <= 0: the grains must fit in the
+    // domain. When inflow overfills a closed domain, say so.
+    {
+      bool open_local = false;
+      for (const auto &f : fv.boundary_faces)
+        open_local = open_local || f.kind == BoundaryKind::open;
+      const bool open = Utilities::MPI::logical_or(open_local, comm);
+      double     excess = 0, volume = 0;
+      for (unsigned int c = 0; c < fv.cells.size(); ++c)
+        if (fv.cells[c].owned)
+          {
+            excess += pressure_system.rhs[c];
+            volume += fv.cells[c].volume;
+          }
+      excess = Utilities::MPI::sum(excess, comm);
+      volume = Utilities::MPI::sum(volume, comm);
+      AssertThrow(open || excess <= 1e-12 * volume * run_parameters.phi_max,
+                  ExcMessage("Solid pressure: at step " +
+                             std::to_string(state.step + 1) +
+                             " the closed domain is full: the grains need " +
+                             std::to_string(excess / volume /
+                                            run_parameters.phi_max * 100) +
+                             "% more room than phi_max allows" +
+                             (inflow_ids.empty() ?
+                                std::string(".") :
+                                ", fed through the inflow boundaries " +
+                                  inflow_ids + ". Stop the inflow or open a "
+                                               "boundary.")));
+    }
+
     QPResult result = qp_solver->solve(qp, pressure_vector);
     if (result.residual > qp_parameters.tolerance && qp_fallback)
       {
@@ -200,6 +233,12 @@ namespace Sable
                       std::to_string(result.residual) + " > tolerance " +
                       std::to_string(qp_parameters.tolerance) +
                       (result.note.empty() ? "" : "; " + result.note) +
+                      (inflow_ids.empty() ?
+                         std::string() :
+                         ". The inflow boundaries " + inflow_ids +
+                           " may be pushing grains into a closed region that "
+                           "is already packed, which leaves the QP without a "
+                           "solution") +
                       ". The last good state was written to the output "
                       "directory."));
       }

@@ -25,3 +25,5 @@ sable_bad_input(overfull_initial_condition "exceeds Material/Maximum packing fra
   ${_dir}/overfull.prm)
 sable_bad_input(bad_dimension "override --set <Dimension=4> does not name a valid entry and value: The string <4> does not match the given pattern"
   ${_dir}/valid.prm --set "Dimension=4")
+sable_bad_input(closed_domain_full "closed domain is full.*fed through the inflow boundaries 3"
+  ${_dir}/closed_inflow.prm)

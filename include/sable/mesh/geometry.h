@@ -91,6 +91,13 @@ namespace Sable
     /** Velocity of the grains that enter, in m/s. */
     dealii::Tensor<1, dim> inflow_velocity;
 
+    /** The inflow boundary ids. */
+    const std::vector<unsigned int> &
+    inflow_boundaries() const
+    {
+      return inflow_ids;
+    }
+
     /** Every id named in any list, to check it exists in the mesh. */
     std::vector<unsigned int>
     named_ids() const;

@@ -100,6 +100,8 @@ namespace Sable
     Statistics                                      stats;
 
     std::string                                     case_file_name;
+    /** The inflow boundary ids, for messages. */
+    std::string                                     inflow_ids;
     double                                          next_output_time = 0;
     double                                          p_ref            = 1;
     unsigned int                                    qp_iterations_max = 0;
