@@ -16,7 +16,8 @@ namespace Sable
    * solves A_PP p_P = b_P with p = 0 elsewhere by CG preconditioned with
    * Trilinos ML AMG, and stops when the set no longer changes and the
    * residual is below the tolerance. Warm-started from the last step's p_s,
-   * so in a steady flow it needs one or two outer iterations.
+   * so in a steady flow it needs one or two outer iterations; a cold start
+   * (p = 0) begins from the cells the predictor leaves packed.
    */
   template <int dim>
   class ActiveSetSolver : public SolidPressureSolver<dim>
@@ -62,6 +63,10 @@ namespace Sable
       std::vector<bool> mask(geometry.cells.size(), false);
       unsigned int      inner = 0;
 
+      // From a cold start (p = 0) the set would grow by about one cell layer
+      // per iteration; start instead from every cell that the predictor
+      // leaves (nearly) packed, which is where p > 0 in a packed bed.
+      const bool cold = p.linfty_norm() == 0;
       for (unsigned int outer = 1; outer <= max_outer; ++outer)
         {
           qp.matrix.vmult(lambda, p);
@@ -70,7 +75,11 @@ namespace Sable
           TrilinosWrappers::MPI::Vector indicator(qp.rhs);
           for (const auto i : geometry.owned_dofs)
             indicator[i] =
-              (p[i] - lambda[i] / qp.diagonal[i] > 0 ? 1. : 0.);
+              (p[i] - lambda[i] / qp.diagonal[i] > 0 ||
+                   (cold && outer == 1 &&
+                    qp.rhs[i] > -packed_guess * qp.volume_scale[i]) ?
+                 1. :
+                 0.);
           indicator.compress(VectorOperation::insert);
           ghosted = indicator;
           unsigned int changes = 0;
@@ -143,6 +152,8 @@ namespace Sable
 
   private:
     unsigned int                   max_outer = 50;
+    /** phi~ >= phi_max (1 - this) counts as packed for a cold start. */
+    static constexpr double        packed_guess = 1e-3;
     double                         lin_tol   = 1e-12;
     double                         target    = 1e-10;
     unsigned int                   inner_iterations = 0;
