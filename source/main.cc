@@ -4,7 +4,6 @@
 
 #include <boost/property_tree/ptree.hpp>
 #include <boost/property_tree/xml_parser.hpp>
-
 #include <iostream>
 #include <sstream>
 
@@ -29,8 +28,8 @@ namespace
   /** One markdown section per subsection: entry, default, pattern, help. */
   void
   print_markdown(const boost::property_tree::ptree &tree,
-                 const std::string &                path,
-                 std::ostream &                     out)
+                 const std::string                 &path,
+                 std::ostream                      &out)
   {
     bool header = false;
     for (const auto &child : tree)
@@ -38,15 +37,17 @@ namespace
         {
           if (!header)
             {
-              out << "\n## " << (path.empty() ? "(top level)" : path)
-                  << "\n\n| Entry | Default | Pattern | Help |\n|---|---|---|---|\n";
+              out
+                << "\n## " << (path.empty() ? "(top level)" : path)
+                << "\n\n| Entry | Default | Pattern | Help |\n|---|---|---|---|\n";
               header = true;
             }
           auto cell = [](std::string t) {
             std::string r;
             for (const char c : t)
-              r += (c == '|' ? std::string("\\|") :
-                    c == '\n' ? std::string(" ") : std::string(1, c));
+              r += (c == '|'  ? std::string("\\|") :
+                    c == '\n' ? std::string(" ") :
+                                std::string(1, c));
             return r;
           };
           out << "| " << demangle(child.first) << " | `"
@@ -88,7 +89,8 @@ int
 main(int argc, char *argv[])
 {
   dealii::Utilities::MPI::MPI_InitFinalize mpi(argc, argv, 1);
-  const bool root = dealii::Utilities::MPI::this_mpi_process(MPI_COMM_WORLD) == 0;
+  const bool                               root =
+    dealii::Utilities::MPI::this_mpi_process(MPI_COMM_WORLD) == 0;
   try
     {
       std::string              file;
@@ -109,15 +111,15 @@ main(int argc, char *argv[])
               const bool prm_style =
                 i + 1 < argc && std::string(argv[i + 1]) == "prm";
               if (root && prm_style)
-                prm.print_parameters(std::cout,
-                                     dealii::ParameterHandler::PRM);
+                prm.print_parameters(std::cout, dealii::ParameterHandler::PRM);
               else if (root)
                 {
                   std::stringstream xml;
                   prm.print_parameters(xml, dealii::ParameterHandler::XML);
                   boost::property_tree::ptree tree;
                   boost::property_tree::read_xml(xml, tree);
-                  print_markdown(tree.get_child("ParameterHandler"), "",
+                  print_markdown(tree.get_child("ParameterHandler"),
+                                 "",
                                  std::cout);
                 }
               return 0;
@@ -139,8 +141,8 @@ main(int argc, char *argv[])
             {
               AssertThrow(file.empty(),
                           dealii::ExcMessage("Give one parameter file, not "
-                                             "<" + file + "> and <" + a +
-                                             ">."));
+                                             "<" +
+                                             file + "> and <" + a + ">."));
               file = a;
             }
         }

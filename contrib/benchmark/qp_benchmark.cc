@@ -3,8 +3,9 @@
 // For a packed bed in a 2D box (the lower half at phi_max, resting under
 // gravity, so b > 0 along the floor and the answer is the hydrostatic p_s) on
 // n x n cells it times, on the ranks it runs on:
-//   transport  one predictor and one correction/transport of the granular phase,
-//   Poisson    one AMG-preconditioned CG solve with the QP matrix A on the set
+//   transport  one predictor and one correction/transport of the granular
+//   phase, Poisson    one AMG-preconditioned CG solve with the QP matrix A on
+//   the set
 //              where p > 0 (setup included, relative tolerance 1e-12): the
 //              floor for a QP step,
 //   AS warm    the active-set solver started from the previous step's p_s,
@@ -30,11 +31,10 @@
 #include <sable/solid_pressure/qp.h>
 #include <sable/solid_pressure/solver.h>
 
-#include <sys/resource.h>
-
 #include <cstdio>
 #include <iostream>
 #include <string>
+#include <sys/resource.h>
 
 using namespace dealii;
 using namespace Sable;
@@ -70,7 +70,7 @@ main(int argc, char **argv)
   unsigned int max_n = 1024, ipopt_max = 256, cold_max = 256;
   for (int i = 1; i + 1 < argc; i += 2)
     {
-      const std::string a = argv[i];
+      const std::string  a = argv[i];
       const unsigned int v = std::stoi(argv[i + 1]);
       if (a == "--max")
         max_n = v;
@@ -86,11 +86,12 @@ main(int argc, char **argv)
     }
   const bool root = Utilities::MPI::this_mpi_process(comm) == 0;
   if (root)
-    std::printf("# 2D packed bed, %u rank(s); times in s, memory summed over ranks\n"
-                "| cells | transport | Poisson (CG it) | AS warm (outer) | AS warm / Poisson "
-                "| AS cold (outer) | Ipopt (it) | Ipopt / Poisson | peak MB |\n"
-                "|---|---|---|---|---|---|---|---|---|\n",
-                Utilities::MPI::n_mpi_processes(comm));
+    std::printf(
+      "# 2D packed bed, %u rank(s); times in s, memory summed over ranks\n"
+      "| cells | transport | Poisson (CG it) | AS warm (outer) | AS warm / Poisson "
+      "| AS cold (outer) | Ipopt (it) | Ipopt / Poisson | peak MB |\n"
+      "|---|---|---|---|---|---|---|---|---|\n",
+      Utilities::MPI::n_mpi_processes(comm));
 
   ParameterHandler prm;
   SolidPressureParameters::declare_parameters(prm);
@@ -186,7 +187,7 @@ main(int argc, char **argv)
       double   t_ipopt = -1;
       if (n <= ipopt_max)
         {
-          auto                          ipopt = create_solid_pressure_solver<2>(prm, "ipopt");
+          auto ipopt = create_solid_pressure_solver<2>(prm, "ipopt");
           TrilinosWrappers::MPI::Vector q(qp.rhs);
           q       = 0;
           t_ipopt = timed(comm, [&] { ip = ipopt->solve(qp, q); });
@@ -195,14 +196,21 @@ main(int argc, char **argv)
       if (root)
         {
           std::printf("| %u | %.3g | %.3g (%u) | %.3g (%u) | %.2f |",
-                      n * n, t_predict + t_correct, t_poisson, cg_iterations,
-                      t_warm, warm.iterations, t_warm / t_poisson);
+                      n * n,
+                      t_predict + t_correct,
+                      t_poisson,
+                      cg_iterations,
+                      t_warm,
+                      warm.iterations,
+                      t_warm / t_poisson);
           if (t_cold >= 0)
             std::printf(" %.3g (%u) |", t_cold, cold.iterations);
           else
             std::printf(" - |");
           if (t_ipopt >= 0)
-            std::printf(" %.3g (%u) | %.1f |", t_ipopt, ip.iterations,
+            std::printf(" %.3g (%u) | %.1f |",
+                        t_ipopt,
+                        ip.iterations,
                         t_ipopt / t_poisson);
           else
             std::printf(" - | - |");

@@ -122,10 +122,10 @@ namespace Sable
     prm.leave_subsection();
 
     prm.enter_subsection("Material");
-    grain_density     = prm.get_double("Grain density");
-    fluid_density     = prm.get_double("Fluid density");
-    phi_max           = prm.get_double("Maximum packing fraction");
-    gravity_magnitude = prm.get_double("Gravity magnitude");
+    grain_density               = prm.get_double("Grain density");
+    fluid_density               = prm.get_double("Fluid density");
+    phi_max                     = prm.get_double("Maximum packing fraction");
+    gravity_magnitude           = prm.get_double("Gravity magnitude");
     const std::string direction = prm.get("Gravity direction");
     gravity.assign(dim, 0.);
     if (Utilities::trim(direction).empty())
@@ -146,16 +146,16 @@ namespace Sable
 
     prm.enter_subsection("Output");
     const std::string format = prm.get("Format");
-    output_format = format == "vtu"  ? OutputFormat::vtu :
-                    format == "hdf5" ? OutputFormat::hdf5 :
-                                       OutputFormat::none;
-    output_interval = prm.get_double("Output interval");
+    output_format            = format == "vtu"  ? OutputFormat::vtu :
+                               format == "hdf5" ? OutputFormat::hdf5 :
+                                                  OutputFormat::none;
+    output_interval          = prm.get_double("Output interval");
     prm.leave_subsection();
   }
 
   void
-  read_parameters(ParameterHandler &              prm,
-                  const std::string &             filename,
+  read_parameters(ParameterHandler               &prm,
+                  const std::string              &filename,
                   const std::vector<std::string> &overrides)
   {
     {
@@ -164,7 +164,9 @@ namespace Sable
                   ExcMessage("Cannot open the parameter file <" + filename +
                              ">."));
     }
-    prm.parse_input(filename, "", /*skip_undefined=*/false,
+    prm.parse_input(filename,
+                    "",
+                    /*skip_undefined=*/false,
                     /*assert_mandatory_entries_are_found=*/false);
 
     for (const std::string &o : overrides)
@@ -172,7 +174,8 @@ namespace Sable
         const auto eq = o.find('=');
         AssertThrow(eq != std::string::npos,
                     ExcMessage("A --set needs the form "
-                               "\"Subsection/Entry=value\", not <" + o + ">."));
+                               "\"Subsection/Entry=value\", not <" +
+                               o + ">."));
         const std::vector<std::string> path =
           Utilities::split_string_list(o.substr(0, eq), '/');
         AssertThrow(!path.empty(),
@@ -190,7 +193,8 @@ namespace Sable
             AssertThrow(false,
                         ExcMessage("The override --set <" + o +
                                    "> does not name a valid entry and "
-                                   "value: " + Utilities::trim(why.str())));
+                                   "value: " +
+                                   Utilities::trim(why.str())));
           }
         for (unsigned int i = 0; i + 1 < path.size(); ++i)
           prm.leave_subsection();
@@ -210,9 +214,10 @@ namespace Sable
   {
     const auto parts = Utilities::split_string_list(text, ',');
     AssertThrow(parts.size() == n,
-                ExcMessage("The entry " + what + " needs " +
-                           std::to_string(n) + " comma-separated numbers, "
-                           "not <" + text + ">."));
+                ExcMessage("The entry " + what + " needs " + std::to_string(n) +
+                           " comma-separated numbers, "
+                           "not <" +
+                           text + ">."));
     std::vector<double> out;
     for (const auto &p : parts)
       {

@@ -11,8 +11,8 @@ namespace Sable
 
   template <int dim>
   void
-  GranularSolver<dim>::initialize(const RunParameters &           run_,
-                                  const BoundaryConditions<dim> & bc_)
+  GranularSolver<dim>::initialize(const RunParameters           &run_,
+                                  const BoundaryConditions<dim> &bc_)
   {
     run = run_;
     bc  = &bc_;
@@ -27,7 +27,7 @@ namespace Sable
   double
   GranularSolver<dim>::stable_time_step(
     const FiniteVolumeGeometry<dim> &geometry,
-    const State<dim> &               state,
+    const State<dim>                &state,
     const MPI_Comm                   comm) const
   {
     double       dt   = run.max_time_step;
@@ -46,12 +46,12 @@ namespace Sable
   template <int dim>
   void
   GranularSolver<dim>::predict(const FiniteVolumeGeometry<dim> &geometry,
-                               GhostExchange<dim> &             exchange,
-                               const State<dim> &               state,
+                               GhostExchange<dim>              &exchange,
+                               const State<dim>                &state,
                                const double                     dt,
-                               PressureSystem<dim> &            system)
+                               PressureSystem<dim>             &system)
   {
-    const auto & cells  = geometry.cells;
+    const auto  &cells  = geometry.cells;
     const double rho    = run.grain_density;
     const double empty  = empty_fraction * run.phi_max;
     const auto   nfaces = geometry.interior_faces.size();
@@ -69,7 +69,7 @@ namespace Sable
 
     for (unsigned int i = 0; i < nfaces; ++i)
       {
-        const auto & f    = geometry.interior_faces[i];
+        const auto  &f    = geometry.interior_faces[i];
         const double pa   = state.phi[f.a];
         const double pb   = state.phi[f.b];
         const double pmax = std::max(pa, pb);
@@ -90,12 +90,13 @@ namespace Sable
         // acts on the material on the other side, so that p_s = 0 holds at
         // the surface and A stays definite; the blend is continuous so that a
         // trace of grains does not switch the operator.
-        const double other  = (u > 0 ? pb : pa);
-        const double blend  = std::max(0., 1. - up / (surface_fraction * run.phi_max));
+        const double other = (u > 0 ? pb : pa);
+        const double blend =
+          std::max(0., 1. - up / (surface_fraction * run.phi_max));
         const double pushed = up + (std::max(other, up) - up) * blend;
         // A free surface only where one side holds much more than the other.
         surface[i] = blend * (1. - up / std::max(other, up));
-        weight[i]           = pushed / (rho * pmax);
+        weight[i]  = pushed / (rho * pmax);
         system.interior_transmissibility[i] =
           dt * dt * f.area * weight[i] / f.distance;
       }
@@ -103,20 +104,20 @@ namespace Sable
     outflow = inflow = 0;
     for (unsigned int j = 0; j < nbf; ++j)
       {
-        const auto & f  = geometry.boundary_faces[j];
+        const auto  &f  = geometry.boundary_faces[j];
         const double pa = state.phi[f.a];
         switch (f.kind)
           {
             case BoundaryKind::wall:
-              bu_pred[j] = f.normal * state.velocity[f.a] +
-                           dt * (gravity * f.direction);
+              bu_pred[j] =
+                f.normal * state.velocity[f.a] + dt * (gravity * f.direction);
               break;
             case BoundaryKind::open:
               if (pa > empty)
                 {
                   const double u = f.normal * state.velocity[f.a] +
                                    dt * (gravity * f.direction);
-                  bu_pred[j]    = u;
+                  bu_pred[j] = u;
                   // Nothing enters through an open boundary.
                   bflux_pred[j] = pa * std::max(u, 0.) * f.area;
                   bweight[j]    = 1. / rho;
@@ -125,9 +126,8 @@ namespace Sable
                 }
               break;
             case BoundaryKind::inflow:
-              bflux_pred[j] =
-                bc->inflow_solid_fraction * (bc->inflow_velocity * f.normal) *
-                f.area;
+              bflux_pred[j] = bc->inflow_solid_fraction *
+                              (bc->inflow_velocity * f.normal) * f.area;
               break;
           }
       }
@@ -150,9 +150,8 @@ namespace Sable
           factor[c] = state.phi[c] * cells[c].volume / (dt * out[c]);
       exchange.update(factor);
       for (unsigned int i = 0; i < nfaces; ++i)
-        flux_pred[i] *= factor[flux_pred[i] > 0 ?
-                                 geometry.interior_faces[i].a :
-                                 geometry.interior_faces[i].b];
+        flux_pred[i] *= factor[flux_pred[i] > 0 ? geometry.interior_faces[i].a :
+                                                  geometry.interior_faces[i].b];
       for (unsigned int j = 0; j < nbf; ++j)
         if (bflux_pred[j] > 0)
           bflux_pred[j] *= factor[geometry.boundary_faces[j].a];
@@ -171,37 +170,37 @@ namespace Sable
              ++k)
           {
             const unsigned int i = geometry.cell_faces[k];
-            out += (geometry.interior_faces[i].a == c ? 1. : -1.) *
-                   flux_pred[i];
+            out +=
+              (geometry.interior_faces[i].a == c ? 1. : -1.) * flux_pred[i];
           }
         for (unsigned int k = geometry.cell_bface_start[c];
              k < geometry.cell_bface_start[c + 1];
              ++k)
           out += bflux_pred[geometry.cell_bfaces[k]];
-        const double V = cells[c].volume;
+        const double V          = cells[c].volume;
         system.predicted_phi[c] = state.phi[c] - dt * out / V;
-        system.rhs[c] = V * (system.predicted_phi[c] - run.phi_max);
+        system.rhs[c]           = V * (system.predicted_phi[c] - run.phi_max);
       }
   }
 
   template <int dim>
   void
   GranularSolver<dim>::correct(const FiniteVolumeGeometry<dim> &geometry,
-                               GhostExchange<dim> &             exchange,
+                               GhostExchange<dim>              &exchange,
                                const double                     dt,
-                               State<dim> &                     state)
+                               State<dim>                      &state)
   {
-    const auto & cells = geometry.cells;
+    const auto  &cells = geometry.cells;
     const double rho   = run.grain_density;
     const double empty = empty_fraction * run.phi_max;
-    const auto & p     = state.pressure;
+    const auto  &p     = state.pressure;
 
     // Corrected fluxes and the final velocity of the material on each face.
     std::vector<double> flux(flux_pred), du(u_pred.size(), 0.),
       u_material(u_pred.size(), 0.);
     for (unsigned int i = 0; i < flux.size(); ++i)
       {
-        const auto & f    = geometry.interior_faces[i];
+        const auto  &f    = geometry.interior_faces[i];
         const double pmax = std::max(state.phi[f.a], state.phi[f.b]);
         if (pmax <= empty)
           continue;
@@ -214,10 +213,10 @@ namespace Sable
         // The velocity of the predictor's upwind material after the
         // correction, from the fraction of its predicted flux that is left:
         // between 0 (stopped, or pushed back) and u~.
-        du[i]                = dp;
-        const double f_pred  = flux_pred[i];
-        const double left    = f_pred != 0 ? flux[i] / f_pred : 1.;
-        u_material[i]        = std::clamp(left, 0., 1.) * u_pred[i];
+        du[i]               = dp;
+        const double f_pred = flux_pred[i];
+        const double left   = f_pred != 0 ? flux[i] / f_pred : 1.;
+        u_material[i]       = std::clamp(left, 0., 1.) * u_pred[i];
       }
     std::vector<double> bflux(bflux_pred), bdu(bu_pred.size(), 0.);
     for (unsigned int j = 0; j < bflux.size(); ++j)
@@ -253,23 +252,23 @@ namespace Sable
              ++k)
           {
             const unsigned int i = geometry.cell_faces[k];
-            const auto &       f = geometry.interior_faces[i];
+            const auto        &f = geometry.interior_faces[i];
             // The impulse of a face is borne by the material on both sides:
             // a face to an (almost) empty cell is a free surface and counts
             // (almost) nothing for the dense side; for the thin side it is
             // what it rests on.
             const double w =
               f.area * f.distance *
-              std::min(1., std::min(state.phi[f.a], state.phi[f.b]) /
-                             state.phi[c]);
+              std::min(1.,
+                       std::min(state.phi[f.a], state.phi[f.b]) / state.phi[c]);
             if (w <= 0)
               continue;
             // At a free surface (blended weight) the thin side takes the
             // velocity its flux implies, relative to its own: that is what
             // holds a thin layer resting on a packed bed. Elsewhere both
             // sides take the pressure impulse.
-            const double own = f.normal * state.velocity[c] +
-                               dt * (gravity * f.direction);
+            const double own =
+              f.normal * state.velocity[c] + dt * (gravity * f.direction);
             const double impulse =
               du[i] + surface[i] * (u_material[i] - own - du[i]);
             M += w * outer_product(f.direction, f.direction);
@@ -281,7 +280,7 @@ namespace Sable
              ++k)
           {
             const unsigned int j = geometry.cell_bfaces[k];
-            const auto &       f = geometry.boundary_faces[j];
+            const auto        &f = geometry.boundary_faces[j];
             if (f.kind != BoundaryKind::wall)
               continue;
             const double w = f.area * f.distance;
@@ -314,16 +313,16 @@ namespace Sable
       {
         if (!cells[c].owned)
           continue;
-        const double   V = cells[c].volume;
+        const double   V    = cells[c].volume;
         double         dphi = 0;
         Tensor<1, dim> dm;
         for (unsigned int k = geometry.cell_face_start[c];
              k < geometry.cell_face_start[c + 1];
              ++k)
           {
-            const unsigned int i = geometry.cell_faces[k];
-            const auto &       f = geometry.interior_faces[i];
-            const double       F = (f.a == c ? flux[i] : -flux[i]);
+            const unsigned int i  = geometry.cell_faces[k];
+            const auto        &f  = geometry.interior_faces[i];
+            const double       F  = (f.a == c ? flux[i] : -flux[i]);
             const unsigned int up = (flux[i] > 0 ? f.a : f.b);
             dphi += F;
             dm += F * v_new[up];
@@ -333,7 +332,7 @@ namespace Sable
              ++k)
           {
             const unsigned int j = geometry.cell_bfaces[k];
-            const auto &       f = geometry.boundary_faces[j];
+            const auto        &f = geometry.boundary_faces[j];
             dphi += bflux[j];
             if (f.kind == BoundaryKind::inflow)
               {
@@ -363,15 +362,15 @@ namespace Sable
         if (f.kind != BoundaryKind::wall || !bc->no_slip(f.id) ||
             state.phi[f.a] <= 0)
           continue;
-        const Tensor<1, dim> vw = bc->wall_velocity(f.id, f.center);
+        const Tensor<1, dim> vw  = bc->wall_velocity(f.id, f.center);
         Tensor<1, dim>       rel = state.velocity[f.a] - vw;
         rel                      = (rel * f.normal) * f.normal;
         state.velocity[f.a]      = vw + rel;
       }
 
     const MPI_Comm comm = geometry.communicator;
-    outflow = Utilities::MPI::sum(out_local, comm);
-    inflow  = Utilities::MPI::sum(in_local, comm);
+    outflow             = Utilities::MPI::sum(out_local, comm);
+    inflow              = Utilities::MPI::sum(in_local, comm);
     exchange.update(state.phi);
     exchange.update(state.velocity);
   }

@@ -40,11 +40,17 @@ namespace Sable
     static void
     declare_parameters(ParameterHandler &prm)
     {
-      prm.declare_entry("Lower corner", "0,0,0", Patterns::Anything(),
+      prm.declare_entry("Lower corner",
+                        "0,0,0",
+                        Patterns::Anything(),
                         "Lower corner of the filled box, in m.");
-      prm.declare_entry("Upper corner", "1,0.5,1", Patterns::Anything(),
+      prm.declare_entry("Upper corner",
+                        "1,0.5,1",
+                        Patterns::Anything(),
                         "Upper corner of the filled box, in m.");
-      prm.declare_entry("Solid fraction", "0.6", Patterns::Double(0., 1.),
+      prm.declare_entry("Solid fraction",
+                        "0.6",
+                        Patterns::Double(0., 1.),
                         "phi_s inside the box (dimensionless).");
     }
 
@@ -92,11 +98,17 @@ namespace Sable
     static void
     declare_parameters(ParameterHandler &prm)
     {
-      prm.declare_entry("Center", "0.5,0.5,0.5", Patterns::Anything(),
+      prm.declare_entry("Center",
+                        "0.5,0.5,0.5",
+                        Patterns::Anything(),
                         "Centre of the ball, in m (the first dim values).");
-      prm.declare_entry("Radius", "0.1", Patterns::Double(0.),
+      prm.declare_entry("Radius",
+                        "0.1",
+                        Patterns::Double(0.),
                         "Radius of the ball, in m.");
-      prm.declare_entry("Solid fraction", "0.6", Patterns::Double(0., 1.),
+      prm.declare_entry("Solid fraction",
+                        "0.6",
+                        Patterns::Double(0., 1.),
                         "phi_s inside the ball (dimensionless).");
     }
 
@@ -133,11 +145,15 @@ namespace Sable
     static void
     declare_parameters(ParameterHandler &prm)
     {
-      prm.declare_entry("Expression", "0", Patterns::Anything(),
+      prm.declare_entry("Expression",
+                        "0",
+                        Patterns::Anything(),
                         "phi_s(x,y[,z]) as a muParser expression, for "
                         "example 'y < 0.3 ? 0.6 : 0'; clipped to "
                         "[0, phi_max] by the simulator.");
-      prm.declare_entry("Constants", "", Patterns::Anything(),
+      prm.declare_entry("Constants",
+                        "",
+                        Patterns::Anything(),
                         "Constants for the expression, as 'a=1, b=2'.");
     }
 
@@ -150,8 +166,8 @@ namespace Sable
         {
           const auto kv = Utilities::split_string_list(c, '=');
           AssertThrow(kv.size() == 2,
-                      ExcMessage("Initial condition/Function/Constants: <" +
-                                 c + "> is not of the form name=value."));
+                      ExcMessage("Initial condition/Function/Constants: <" + c +
+                                 "> is not of the form name=value."));
           constants[kv[0]] = Utilities::string_to_double(kv[1]);
         }
       const std::string vars = dim == 2 ? "x,y" : "x,y,z";
@@ -163,8 +179,8 @@ namespace Sable
         {
           AssertThrow(false,
                       ExcMessage("Initial condition/Function/Expression: "
-                                 "cannot parse <" + prm.get("Expression") +
-                                 ">:\n" + e.what()));
+                                 "cannot parse <" +
+                                 prm.get("Expression") + ">:\n" + e.what()));
         }
     }
 
@@ -179,9 +195,15 @@ namespace Sable
   };
 } // namespace Sable
 
-SABLE_REGISTER_PLUGIN(Sable::InitialCondition, Sable::BoxRegion, "box",
+SABLE_REGISTER_PLUGIN(Sable::InitialCondition,
+                      Sable::BoxRegion,
+                      "box",
                       "a box between two corners at a given phi_s")
-SABLE_REGISTER_PLUGIN(Sable::InitialCondition, Sable::BallRegion, "ball",
+SABLE_REGISTER_PLUGIN(Sable::InitialCondition,
+                      Sable::BallRegion,
+                      "ball",
                       "a ball (disc in 2D) at a given phi_s")
-SABLE_REGISTER_PLUGIN(Sable::InitialCondition, Sable::FunctionRegion,
-                      "function", "phi_s from a muParser expression")
+SABLE_REGISTER_PLUGIN(Sable::InitialCondition,
+                      Sable::FunctionRegion,
+                      "function",
+                      "phi_s from a muParser expression")

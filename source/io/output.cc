@@ -19,29 +19,29 @@ namespace Sable
 
   template <int dim>
   void
-  FieldOutput<dim>::write(const DoFHandler<dim> &           dof_handler,
-                          const FiniteVolumeGeometry<dim> & geometry,
-                          const State<dim> &                state)
+  FieldOutput<dim>::write(const DoFHandler<dim>           &dof_handler,
+                          const FiniteVolumeGeometry<dim> &geometry,
+                          const State<dim>                &state)
   {
     if (format == OutputFormat::none)
       {
         last_written = state.time;
         return;
       }
-    const auto &       tria = dof_handler.get_triangulation();
-    const MPI_Comm     comm = dof_handler.get_communicator();
-    const unsigned int n    = tria.n_active_cells();
-    Vector<double>     phi(n), p(n), level(n), subdomain(n);
+    const auto                 &tria = dof_handler.get_triangulation();
+    const MPI_Comm              comm = dof_handler.get_communicator();
+    const unsigned int          n    = tria.n_active_cells();
+    Vector<double>              phi(n), p(n), level(n), subdomain(n);
     std::vector<Vector<double>> v(dim, Vector<double>(n));
     for (unsigned int i = 0; i < geometry.cells.size(); ++i)
       if (geometry.cells[i].owned)
         {
-          const auto  &cell = geometry.cells[i].iterator;
-          const auto   a    = cell->active_cell_index();
-          phi[a]            = state.phi[i];
-          p[a]              = state.pressure[i];
-          level[a]          = cell->level();
-          subdomain[a]      = cell->subdomain_id();
+          const auto &cell = geometry.cells[i].iterator;
+          const auto  a    = cell->active_cell_index();
+          phi[a]           = state.phi[i];
+          p[a]             = state.pressure[i];
+          level[a]         = cell->level();
+          subdomain[a]     = cell->subdomain_id();
           for (unsigned int d = 0; d < dim; ++d)
             v[d][a] = state.velocity[i][d];
         }

@@ -27,7 +27,8 @@ namespace Sable
   {
     using Registry = PluginRegistry<Postprocessor<2>>;
     prm.enter_subsection("Postprocess");
-    prm.declare_entry("List of postprocessors", "invariants",
+    prm.declare_entry("List of postprocessors",
+                      "invariants",
                       Patterns::MultipleSelection(Registry::names()),
                       "Postprocessors run after every step:" +
                         Registry::descriptions());
@@ -49,29 +50,39 @@ namespace Sable
     static void
     declare_parameters(ParameterHandler &prm)
     {
-      prm.declare_entry("Packing tolerance", "1e-6", Patterns::Double(0.),
+      prm.declare_entry("Packing tolerance",
+                        "1e-6",
+                        Patterns::Double(0.),
                         "Allowed max phi_s / phi_max - 1 (dimensionless).");
-      prm.declare_entry("Positivity tolerance", "1e-12", Patterns::Double(0.),
+      prm.declare_entry("Positivity tolerance",
+                        "1e-12",
+                        Patterns::Double(0.),
                         "Allowed -min phi_s (dimensionless).");
-      prm.declare_entry("Volume tolerance", "1e-12", Patterns::Double(0.),
+      prm.declare_entry("Volume tolerance",
+                        "1e-12",
+                        Patterns::Double(0.),
                         "Allowed change of the solid volume per step beyond "
                         "the boundary fluxes, relative to the volume.");
-      prm.declare_entry("Transport tolerance", "1e-12", Patterns::Double(0.),
+      prm.declare_entry("Transport tolerance",
+                        "1e-12",
+                        Patterns::Double(0.),
                         "Allowed max |phi^{n+1} - (phi~ - A p / V)|: the "
                         "transported field against the one the QP "
                         "constrained (dimensionless).");
-      prm.declare_entry("Check", "true", Patterns::Bool(),
+      prm.declare_entry("Check",
+                        "true",
+                        Patterns::Bool(),
                         "Stop the run when a bound is violated.");
     }
 
     void
     parse_parameters(ParameterHandler &prm) override
     {
-      packing_tol  = prm.get_double("Packing tolerance");
-      positive_tol = prm.get_double("Positivity tolerance");
-      volume_tol   = prm.get_double("Volume tolerance");
+      packing_tol   = prm.get_double("Packing tolerance");
+      positive_tol  = prm.get_double("Positivity tolerance");
+      volume_tol    = prm.get_double("Volume tolerance");
       transport_tol = prm.get_double("Transport tolerance");
-      enforce      = prm.get_bool("Check");
+      enforce       = prm.get_bool("Check");
     }
 
     void
@@ -97,39 +108,40 @@ namespace Sable
                    ctx.boundary_exchange) /
             ctx.previous_solid_volume :
           0.;
-      worst_excess   = std::max(worst_excess, excess);
-      worst_negative = std::max(worst_negative, -phimin);
-      worst_volume   = std::max(worst_volume, volume_error);
-      worst_residual = std::max(worst_residual, ctx.qp_residual);
-      tolerance      = ctx.qp_tolerance;
+      worst_excess    = std::max(worst_excess, excess);
+      worst_negative  = std::max(worst_negative, -phimin);
+      worst_volume    = std::max(worst_volume, volume_error);
+      worst_residual  = std::max(worst_residual, ctx.qp_residual);
+      tolerance       = ctx.qp_tolerance;
       worst_transport = std::max(worst_transport, ctx.transport_mismatch);
-      min_pressure   = std::min(min_pressure, pmin);
+      min_pressure    = std::min(min_pressure, pmin);
       statistics.add("solid_volume_error", volume_error);
       ++steps;
       if (!enforce)
         return;
-      const std::string at =
-        " at step " + std::to_string(ctx.state.step) + ", t = " +
-        six(ctx.state.time) + ".";
+      const std::string at = " at step " + std::to_string(ctx.state.step) +
+                             ", t = " + six(ctx.state.time) + ".";
       AssertThrow(excess <= packing_tol,
                   ExcMessage("Invariant violated: max phi_s / phi_max - 1 = " +
                              six(excess) + " exceeds the packing tolerance " +
                              six(packing_tol) + at));
       AssertThrow(-phimin <= positive_tol,
-                  ExcMessage("Invariant violated: min phi_s = " +
-                             six(phimin) + " is below -" + six(positive_tol) +
-                             at));
+                  ExcMessage("Invariant violated: min phi_s = " + six(phimin) +
+                             " is below -" + six(positive_tol) + at));
       AssertThrow(pmin >= 0,
                   ExcMessage("Invariant violated: min p_s = " + six(pmin) +
                              " < 0" + at));
       AssertThrow(volume_error <= volume_tol,
                   ExcMessage("Invariant violated: the solid volume changed "
-                             "by " + six(volume_error) +
+                             "by " +
+                             six(volume_error) +
                              " (relative) beyond the boundary fluxes, more "
-                             "than " + six(volume_tol) + at));
+                             "than " +
+                             six(volume_tol) + at));
       AssertThrow(ctx.transport_mismatch <= transport_tol,
                   ExcMessage("Invariant violated: the transported phi_s "
-                             "differs by " + six(ctx.transport_mismatch) +
+                             "differs by " +
+                             six(ctx.transport_mismatch) +
                              " from the field the QP constrained" + at));
       AssertThrow(ctx.qp_residual <= ctx.qp_tolerance,
                   ExcMessage("Invariant violated: QP residual " +
@@ -141,8 +153,8 @@ namespace Sable
     summary(std::ostream &out) const override
     {
       out << "invariants: steps checked " << steps << '\n'
-          << "invariants: max phi_s/phi_max - 1 <= " << six(packing_tol)
-          << ": " << (worst_excess <= packing_tol ? "yes" : "no") << '\n'
+          << "invariants: max phi_s/phi_max - 1 <= " << six(packing_tol) << ": "
+          << (worst_excess <= packing_tol ? "yes" : "no") << '\n'
           << "invariants: min phi_s >= -" << six(positive_tol) << ": "
           << (worst_negative <= positive_tol ? "yes" : "no") << '\n'
           << "invariants: min p_s >= 0: " << (min_pressure >= 0 ? "yes" : "no")
@@ -159,10 +171,10 @@ namespace Sable
   private:
     double       packing_tol = 1e-6, positive_tol = 1e-12, volume_tol = 1e-12;
     double       transport_tol = 1e-12, worst_transport = 0, tolerance = 1e-6;
-    bool         enforce        = true;
-    double       worst_excess   = -1e300, worst_negative = -1e300;
-    double       worst_volume   = 0, worst_residual = 0, min_pressure = 1e300;
-    unsigned int steps          = 0;
+    bool         enforce      = true;
+    double       worst_excess = -1e300, worst_negative = -1e300;
+    double       worst_volume = 0, worst_residual = 0, min_pressure = 1e300;
+    unsigned int steps = 0;
   };
 
   /**
@@ -179,14 +191,22 @@ namespace Sable
     static void
     declare_parameters(ParameterHandler &prm)
     {
-      prm.declare_entry("Bed height", "0.5", Patterns::Double(),
+      prm.declare_entry("Bed height",
+                        "0.5",
+                        Patterns::Double(),
                         "Height H of the bed top, in m (along -g).");
-      prm.declare_entry("Bed base", "0", Patterns::Double(),
+      prm.declare_entry("Bed base",
+                        "0",
+                        Patterns::Double(),
                         "Height of the floor, in m (along -g).");
-      prm.declare_entry("Maximum speed", "-1", Patterns::Double(),
+      prm.declare_entry("Maximum speed",
+                        "-1",
+                        Patterns::Double(),
                         "Stop the run if any grain moves faster, in m/s "
                         "(negative: no check).");
-      prm.declare_entry("Maximum relative L1 error", "-1", Patterns::Double(),
+      prm.declare_entry("Maximum relative L1 error",
+                        "-1",
+                        Patterns::Double(),
                         "Stop the run if the p_s error exceeds this "
                         "(negative: no check).");
     }
@@ -203,15 +223,14 @@ namespace Sable
     void
     execute(const StepContext<dim> &ctx, Statistics &statistics) override
     {
-      const auto &   cells = ctx.geometry.cells;
+      const auto    &cells = ctx.geometry.cells;
       Tensor<1, dim> g;
       for (unsigned int d = 0; d < dim; ++d)
         g[d] = ctx.run.gravity[d];
-      const double   gn = g.norm();
-      Tensor<1, dim> up = -g / gn;
-      const double   rho_eff =
-        ctx.run.grain_density - ctx.run.fluid_density;
-      double err = 0, norm = 0, emax = 0, pmax = 0, vmax = 0;
+      const double   gn      = g.norm();
+      Tensor<1, dim> up      = -g / gn;
+      const double   rho_eff = ctx.run.grain_density - ctx.run.fluid_density;
+      double         err = 0, norm = 0, emax = 0, pmax = 0, vmax = 0;
       for (unsigned int c = 0; c < cells.size(); ++c)
         if (cells[c].owned)
           {
@@ -245,9 +264,8 @@ namespace Sable
                   ExcMessage("Packed bed: grain speed " + six(vmax) +
                              " m/s exceeds the bound " + six(max_speed) + at));
       AssertThrow(max_error < 0 || l1 <= max_error,
-                  ExcMessage("Packed bed: relative L1 error of p_s " +
-                             six(l1) + " exceeds the bound " +
-                             six(max_error) + at));
+                  ExcMessage("Packed bed: relative L1 error of p_s " + six(l1) +
+                             " exceeds the bound " + six(max_error) + at));
     }
 
     void
@@ -256,9 +274,8 @@ namespace Sable
       out << "packed bed: relative L1 error of p_s = " << six(l1) << '\n'
           << "packed bed: relative max error of p_s = " << six(linf) << '\n';
       if (max_speed >= 0)
-        out << "packed bed: max grain speed over the run <= "
-            << six(max_speed) << " m/s: "
-            << (worst_speed <= max_speed ? "yes" : "no") << '\n';
+        out << "packed bed: max grain speed over the run <= " << six(max_speed)
+            << " m/s: " << (worst_speed <= max_speed ? "yes" : "no") << '\n';
     }
 
     /** The last errors, for test programs. */
@@ -284,9 +301,13 @@ namespace Sable
     static void
     declare_parameters(ParameterHandler &prm)
     {
-      prm.declare_entry("End of comparison", "0.1", Patterns::Double(0.),
+      prm.declare_entry("End of comparison",
+                        "0.1",
+                        Patterns::Double(0.),
                         "Compare until this time, in s (before contact).");
-      prm.declare_entry("Tolerance", "1e-9", Patterns::Double(0.),
+      prm.declare_entry("Tolerance",
+                        "1e-9",
+                        Patterns::Double(0.),
                         "Allowed distance from the discrete free fall, "
                         "relative to the height of the domain.");
     }
@@ -301,7 +322,7 @@ namespace Sable
     void
     execute(const StepContext<dim> &ctx, Statistics &statistics) override
     {
-      const auto &   cells = ctx.geometry.cells;
+      const auto    &cells = ctx.geometry.cells;
       Tensor<1, dim> g;
       for (unsigned int d = 0; d < dim; ++d)
         g[d] = ctx.run.gravity[d] *
@@ -337,8 +358,8 @@ namespace Sable
       statistics.add("free_fall_error", error_discrete);
       if (t <= end + 1e-12)
         {
-          worst = std::max(worst, error_discrete);
-          drop  = y0 - y;
+          worst            = std::max(worst, error_discrete);
+          drop             = y0 - y;
           last_exact_error = error_exact;
           compared_until   = t;
           AssertThrow(error_discrete <= tol * (1 + y0),
@@ -354,11 +375,10 @@ namespace Sable
     {
       out << "free fall: compared until t = " << six(compared_until) << '\n'
           << "free fall: drop of the centre of mass = " << six(drop) << " m\n"
-          << "free fall: distance from the discrete free fall <= "
-          << six(tol) << " (relative): " << (worst <= tol * (1 + y0) ? "yes" : "no")
-          << '\n'
-          << "free fall: distance from y0 - g t^2/2 = "
-          << six(last_exact_error) << " m\n";
+          << "free fall: distance from the discrete free fall <= " << six(tol)
+          << " (relative): " << (worst <= tol * (1 + y0) ? "yes" : "no") << '\n'
+          << "free fall: distance from y0 - g t^2/2 = " << six(last_exact_error)
+          << " m\n";
     }
 
   private:
@@ -369,10 +389,16 @@ namespace Sable
   };
 } // namespace Sable
 
-SABLE_REGISTER_PLUGIN(Sable::Postprocessor, Sable::Invariants, "invariants",
+SABLE_REGISTER_PLUGIN(Sable::Postprocessor,
+                      Sable::Invariants,
+                      "invariants",
                       "packing, positivity, p_s >= 0, QP residual and solid "
                       "volume after every step")
-SABLE_REGISTER_PLUGIN(Sable::Postprocessor, Sable::PackedBed, "packed bed",
+SABLE_REGISTER_PLUGIN(Sable::Postprocessor,
+                      Sable::PackedBed,
+                      "packed bed",
                       "p_s against the hydrostatic packed bed, max speed")
-SABLE_REGISTER_PLUGIN(Sable::Postprocessor, Sable::FreeFall, "free fall",
+SABLE_REGISTER_PLUGIN(Sable::Postprocessor,
+                      Sable::FreeFall,
+                      "free fall",
                       "centre of mass against free fall")

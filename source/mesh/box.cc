@@ -82,13 +82,12 @@ namespace Sable
               for (unsigned int d = 0; d < dim; ++d)
                 {
                   // A fixed hash of the position: the same on every rank.
-                  const double s = std::sin(12.9898 * x[0] / h[0] +
-                                            78.233 * x[1] / h[1] +
-                                            (dim == 3 ? 37.719 * x[dim - 1] /
-                                                          h[dim - 1] :
-                                                        0.) +
-                                            17.0 * d) *
-                                   43758.5453;
+                  const double s =
+                    std::sin(
+                      12.9898 * x[0] / h[0] + 78.233 * x[1] / h[1] +
+                      (dim == 3 ? 37.719 * x[dim - 1] / h[dim - 1] : 0.) +
+                      17.0 * d) *
+                    43758.5453;
                   const double r = 2. * (s - std::floor(s)) - 1.;
                   y[d] += distortion * h[d] * r;
                 }
@@ -105,9 +104,9 @@ namespace Sable
     }
 
   private:
-    Point<dim>                extent;
+    Point<dim>                  extent;
     std::array<unsigned int, 3> subdivisions{{8, 8, 8}};
-    double                    distortion = 0;
+    double                      distortion = 0;
   };
 } // namespace Sable
 

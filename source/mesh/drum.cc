@@ -23,11 +23,17 @@ namespace Sable
     static void
     declare_parameters(ParameterHandler &prm)
     {
-      prm.declare_entry("Radius", "0.1", Patterns::Double(1e-12),
+      prm.declare_entry("Radius",
+                        "0.1",
+                        Patterns::Double(1e-12),
                         "Drum radius R, in m.");
-      prm.declare_entry("Length", "0.05", Patterns::Double(1e-12),
+      prm.declare_entry("Length",
+                        "0.05",
+                        Patterns::Double(1e-12),
                         "Drum length along z (3D only), in m.");
-      prm.declare_entry("Axial subdivisions", "2", Patterns::Integer(1),
+      prm.declare_entry("Axial subdivisions",
+                        "2",
+                        Patterns::Integer(1),
                         "Coarse cell layers along z (3D only).");
     }
 

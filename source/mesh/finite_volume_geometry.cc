@@ -48,12 +48,13 @@ namespace Sable
     template <int dim, class CellIterator>
     void
     multilinear_moments(const CellIterator &cell,
-                        double &            volume,
-                        Point<dim> &        centroid)
+                        double             &volume,
+                        Point<dim>         &centroid)
     {
-      const double g[2] = {0.5 - 0.5 / std::sqrt(3.), 0.5 + 0.5 / std::sqrt(3.)};
-      volume            = 0;
-      centroid          = Point<dim>();
+      const double g[2]     = {0.5 - 0.5 / std::sqrt(3.),
+                               0.5 + 0.5 / std::sqrt(3.)};
+      volume                = 0;
+      centroid              = Point<dim>();
       const unsigned int nq = 1u << dim;
       for (unsigned int q = 0; q < nq; ++q)
         {
@@ -95,9 +96,8 @@ namespace Sable
 
   template <int dim>
   void
-  FiniteVolumeGeometry<dim>::reinit(
-    const DoFHandler<dim> &          dof_handler,
-    const BoundaryConditions<dim> &  bc)
+  FiniteVolumeGeometry<dim>::reinit(const DoFHandler<dim>         &dof_handler,
+                                    const BoundaryConditions<dim> &bc)
   {
     const auto &tria = dof_handler.get_triangulation();
     communicator     = tria.get_communicator();
@@ -129,25 +129,24 @@ namespace Sable
     min_h = Utilities::MPI::min(h_local, tria.get_communicator());
 
     // Interfaces, seen from the owned cells.
-    auto add_interface = [&](const unsigned int k,
-                             const unsigned int n,
-                             const auto &       face) {
-      const Cell &ck = cells[k], &cn = cells[n];
-      // Record once: from a when both are owned, else from the owned side.
-      const bool k_first = ck.iterator->id() < cn.iterator->id();
-      if (cn.owned && !k_first)
-        return;
-      InteriorFace f;
-      f.a                  = k_first ? k : n;
-      f.b                  = k_first ? n : k;
-      const Point<dim> &xa = cells[f.a].centroid;
-      f.normal             = face_normal<dim>(face, xa);
-      const Tensor<1, dim> d = cells[f.b].centroid - xa;
-      f.distance           = d.norm();
-      f.direction          = d / f.distance;
-      f.area               = face->measure();
-      interior_faces.push_back(f);
-    };
+    auto add_interface =
+      [&](const unsigned int k, const unsigned int n, const auto &face) {
+        const Cell &ck = cells[k], &cn = cells[n];
+        // Record once: from a when both are owned, else from the owned side.
+        const bool k_first = ck.iterator->id() < cn.iterator->id();
+        if (cn.owned && !k_first)
+          return;
+        InteriorFace f;
+        f.a                    = k_first ? k : n;
+        f.b                    = k_first ? n : k;
+        const Point<dim> &xa   = cells[f.a].centroid;
+        f.normal               = face_normal<dim>(face, xa);
+        const Tensor<1, dim> d = cells[f.b].centroid - xa;
+        f.distance             = d.norm();
+        f.direction            = d / f.distance;
+        f.area                 = face->measure();
+        interior_faces.push_back(f);
+      };
 
     for (unsigned int k = 0; k < cells.size(); ++k)
       {
@@ -159,16 +158,15 @@ namespace Sable
             if (cell->at_boundary(f))
               {
                 BoundaryFace b;
-                b.a        = k;
-                b.id       = cell->face(f)->boundary_id();
-                b.kind     = bc.kind(b.id);
-                b.center   = cell->face(f)->center();
-                b.normal   = face_normal<dim>(cell->face(f),
-                                            cells[k].centroid);
+                b.a      = k;
+                b.id     = cell->face(f)->boundary_id();
+                b.kind   = bc.kind(b.id);
+                b.center = cell->face(f)->center();
+                b.normal = face_normal<dim>(cell->face(f), cells[k].centroid);
                 const Tensor<1, dim> d = b.center - cells[k].centroid;
-                b.distance  = d.norm();
-                b.direction = d / b.distance;
-                b.area      = cell->face(f)->measure();
+                b.distance             = d.norm();
+                b.direction            = d / b.distance;
+                b.area                 = cell->face(f)->measure();
                 boundary_faces.push_back(b);
                 continue;
               }
@@ -196,7 +194,8 @@ namespace Sable
       }
 
     // CSR lists: cell -> interior faces, cell -> boundary faces.
-    auto build_csr = [&](auto count_and_fill, std::vector<unsigned int> &start,
+    auto build_csr = [&](auto                       count_and_fill,
+                         std::vector<unsigned int> &start,
                          std::vector<unsigned int> &list) {
       start.assign(cells.size() + 1, 0);
       count_and_fill([&](unsigned int c, unsigned int) { ++start[c + 1]; });

@@ -70,16 +70,17 @@ namespace Sable
   BoundaryConditions<dim>::parse_parameters(ParameterHandler &prm)
   {
     prm.enter_subsection("Boundary conditions");
-    open_ids    = parse_ids(prm.get("Open boundaries"),
+    open_ids              = parse_ids(prm.get("Open boundaries"),
                          "Boundary conditions/Open boundaries");
-    inflow_ids  = parse_ids(prm.get("Inflow boundaries"),
+    inflow_ids            = parse_ids(prm.get("Inflow boundaries"),
                            "Boundary conditions/Inflow boundaries");
-    no_slip_ids = parse_ids(prm.get("No slip boundaries"),
+    no_slip_ids           = parse_ids(prm.get("No slip boundaries"),
                             "Boundary conditions/No slip boundaries");
-    rotating_ids = parse_ids(prm.get("Rotating boundaries"),
+    rotating_ids          = parse_ids(prm.get("Rotating boundaries"),
                              "Boundary conditions/Rotating boundaries");
     inflow_solid_fraction = prm.get_double("Inflow solid fraction");
-    if (!inflow_ids.empty() || !Utilities::trim(prm.get("Inflow velocity")).empty())
+    if (!inflow_ids.empty() ||
+        !Utilities::trim(prm.get("Inflow velocity")).empty())
       {
         const auto v = parse_doubles(prm.get("Inflow velocity"),
                                      dim,
@@ -87,8 +88,8 @@ namespace Sable
         for (unsigned int d = 0; d < dim; ++d)
           inflow_velocity[d] = v[d];
       }
-    angular_velocity = prm.get_double("Angular velocity");
-    const auto c     = parse_doubles(prm.get("Rotation center"),
+    angular_velocity   = prm.get_double("Angular velocity");
+    const auto c       = parse_doubles(prm.get("Rotation center"),
                                  2,
                                  "Boundary conditions/Rotation center");
     rotation_center[0] = c[0];
@@ -122,7 +123,7 @@ namespace Sable
   template <int dim>
   Tensor<1, dim>
   BoundaryConditions<dim>::wall_velocity(const types::boundary_id id,
-                                         const Point<dim> &       x) const
+                                         const Point<dim>        &x) const
   {
     Tensor<1, dim> v;
     if (contains(rotating_ids, id))

@@ -21,9 +21,13 @@ namespace Sable
     static void
     declare_parameters(ParameterHandler &prm)
     {
-      prm.declare_entry("Mesh file", "mesh.msh", Patterns::FileName(),
+      prm.declare_entry("Mesh file",
+                        "mesh.msh",
+                        Patterns::FileName(),
                         "Path of the .msh file.");
-      prm.declare_entry("Height", "1", Patterns::Double(1e-12),
+      prm.declare_entry("Height",
+                        "1",
+                        Patterns::Double(1e-12),
                         "Height of the domain along gravity, in m (the "
                         "length scale of the solver tolerance).");
     }
@@ -42,7 +46,8 @@ namespace Sable
       std::ifstream in(file);
       AssertThrow(in,
                   ExcMessage("Geometry/Gmsh/Mesh file: cannot open the mesh "
-                             "file <" + file + ">."));
+                             "file <" +
+                             file + ">."));
       GridIn<dim> grid_in(tria);
       try
         {

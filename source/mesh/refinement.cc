@@ -26,15 +26,15 @@ namespace Sable
 
     std::vector<double>
     indicator(const FiniteVolumeGeometry<dim> &geometry,
-              const State<dim> &               state,
-              const RunParameters &            run,
+              const State<dim>                &state,
+              const RunParameters             &run,
               const double) const override
     {
       std::vector<double> e(geometry.cells.size(), 0.);
       for (const auto &f : geometry.interior_faces)
         {
-          const double j = std::abs(state.phi[f.a] - state.phi[f.b]) /
-                           run.phi_max;
+          const double j =
+            std::abs(state.phi[f.a] - state.phi[f.b]) / run.phi_max;
           e[f.a] = std::max(e[f.a], j);
           e[f.b] = std::max(e[f.b], j);
         }
@@ -56,7 +56,9 @@ namespace Sable
     static void
     declare_parameters(ParameterHandler &prm)
     {
-      prm.declare_entry("Scale", "1", Patterns::Double(0.),
+      prm.declare_entry("Scale",
+                        "1",
+                        Patterns::Double(0.),
                         "Multiplies the indicator (dimensionless).");
     }
 
@@ -68,7 +70,7 @@ namespace Sable
 
     std::vector<double>
     indicator(const FiniteVolumeGeometry<dim> &geometry,
-              const State<dim> &               state,
+              const State<dim>                &state,
               const RunParameters &,
               const double p_ref) const override
     {
@@ -76,8 +78,7 @@ namespace Sable
       for (const auto &f : geometry.interior_faces)
         {
           const double j =
-            scale * std::abs(state.pressure[f.a] - state.pressure[f.b]) /
-            p_ref;
+            scale * std::abs(state.pressure[f.a] - state.pressure[f.b]) / p_ref;
           e[f.a] = std::max(e[f.a], j);
           e[f.b] = std::max(e[f.b], j);
         }
@@ -94,25 +95,39 @@ namespace Sable
   {
     using Registry = PluginRegistry<RefinementCriterion<2>>;
     prm.enter_subsection("Mesh refinement");
-    prm.declare_entry("Initial global refinement", "0", Patterns::Integer(0),
+    prm.declare_entry("Initial global refinement",
+                      "0",
+                      Patterns::Integer(0),
                       "Uniform refinements of the coarse mesh.");
-    prm.declare_entry("Initial adaptive refinement", "0", Patterns::Integer(0),
+    prm.declare_entry("Initial adaptive refinement",
+                      "0",
+                      Patterns::Integer(0),
                       "Adaptive refinements of the initial state (the "
                       "initial condition is sampled anew on each mesh).");
-    prm.declare_entry("Time steps between refinement", "0",
+    prm.declare_entry("Time steps between refinement",
+                      "0",
                       Patterns::Integer(0),
                       "Adapt the mesh every this many steps (0: never).");
-    prm.declare_entry("Minimum level", "0", Patterns::Integer(0),
+    prm.declare_entry("Minimum level",
+                      "0",
+                      Patterns::Integer(0),
                       "Coarsening stops at this level (levels count from "
                       "the coarse mesh).");
-    prm.declare_entry("Maximum level", "0", Patterns::Integer(0),
+    prm.declare_entry("Maximum level",
+                      "0",
+                      Patterns::Integer(0),
                       "Refinement stops at this level.");
-    prm.declare_entry("Refinement threshold", "0.05", Patterns::Double(0.),
+    prm.declare_entry("Refinement threshold",
+                      "0.05",
+                      Patterns::Double(0.),
                       "Cells whose indicator is above this are refined "
                       "(dimensionless).");
-    prm.declare_entry("Coarsening threshold", "0.01", Patterns::Double(0.),
+    prm.declare_entry("Coarsening threshold",
+                      "0.01",
+                      Patterns::Double(0.),
                       "Cells whose indicator is below this are coarsened.");
-    prm.declare_entry("Criteria", "free surface",
+    prm.declare_entry("Criteria",
+                      "free surface",
                       Patterns::MultipleSelection(Registry::names()),
                       "Refinement indicators:" + Registry::descriptions());
     Registry::declare_all(prm);
@@ -125,8 +140,9 @@ namespace Sable
   {
     using Registry = PluginRegistry<RefinementCriterion<dim>>;
     prm.enter_subsection("Mesh refinement");
-    initial_global_refinement   = prm.get_integer("Initial global refinement");
-    initial_adaptive_refinement = prm.get_integer("Initial adaptive refinement");
+    initial_global_refinement = prm.get_integer("Initial global refinement");
+    initial_adaptive_refinement =
+      prm.get_integer("Initial adaptive refinement");
     frequency         = prm.get_integer("Time steps between refinement");
     min_level         = prm.get_integer("Minimum level");
     max_level         = prm.get_integer("Maximum level");
@@ -141,8 +157,7 @@ namespace Sable
                   ExcMessage("Mesh refinement: need Minimum level <= "
                              "Initial global refinement <= Maximum level."));
     criteria.clear();
-    for (const auto &name :
-         Utilities::split_string_list(prm.get("Criteria")))
+    for (const auto &name : Utilities::split_string_list(prm.get("Criteria")))
       {
         criteria.push_back(Registry::create(name));
         prm.enter_subsection(Registry::subsection_name(name));
@@ -154,12 +169,11 @@ namespace Sable
 
   template <int dim>
   bool
-  AdaptiveRefinement<dim>::mark(
-    parallel::distributed::Triangulation<dim> &tria,
-    const FiniteVolumeGeometry<dim> &          geometry,
-    const State<dim> &                         state,
-    const RunParameters &                      run,
-    const double                               p_ref) const
+  AdaptiveRefinement<dim>::mark(parallel::distributed::Triangulation<dim> &tria,
+                                const FiniteVolumeGeometry<dim> &geometry,
+                                const State<dim>                &state,
+                                const RunParameters             &run,
+                                const double                     p_ref) const
   {
     std::vector<double> e(geometry.cells.size(), 0.);
     for (const auto &c : criteria)
@@ -205,23 +219,24 @@ namespace Sable
   double
   AdaptiveRefinement<dim>::execute(
     parallel::distributed::Triangulation<dim> &tria,
-    const FiniteVolumeGeometry<dim> &          geometry,
-    State<dim> &                               state,
-    const RunParameters &                      run,
-    const std::function<void()> &              rebuild,
-    const std::function<void(State<dim> &)> &  exchange) const
+    const FiniteVolumeGeometry<dim>           &geometry,
+    State<dim>                                &state,
+    const RunParameters                       &run,
+    const std::function<void()>               &rebuild,
+    const std::function<void(State<dim> &)>   &exchange) const
   {
     const MPI_Comm comm = tria.get_communicator();
     // Fields per active cell: phi, phi v (momentum per volume), p.
     const unsigned int          nfields = dim + 2;
     std::vector<Vector<double>> in(nfields,
                                    Vector<double>(tria.n_active_cells()));
-    double volume_before = 0;
+    double                      volume_before = 0;
     for (unsigned int i = 0; i < geometry.cells.size(); ++i)
       if (geometry.cells[i].owned)
         {
-          const unsigned int a = geometry.cells[i].iterator->active_cell_index();
-          in[0][a]             = state.phi[i];
+          const unsigned int a =
+            geometry.cells[i].iterator->active_cell_index();
+          in[0][a] = state.phi[i];
           for (unsigned int d = 0; d < dim; ++d)
             in[1 + d][a] = state.phi[i] * state.velocity[i][d];
           in[dim + 1][a] = state.pressure[i];
@@ -235,7 +250,7 @@ namespace Sable
       false,
       &AdaptationStrategies::Refinement::preserve<dim, dim, double>,
       [](const typename Triangulation<dim>::cell_iterator &parent,
-         const std::vector<double> &                       children) {
+         const std::vector<double>                        &children) {
         // Volume-weighted mean: conserves the solid volume exactly and can
         // never exceed the largest child.
         double sum = 0, volume = 0;
@@ -254,7 +269,7 @@ namespace Sable
     tria.execute_coarsening_and_refinement();
     rebuild();
 
-    std::vector<Vector<double>> out(nfields,
+    std::vector<Vector<double>>   out(nfields,
                                     Vector<double>(tria.n_active_cells()));
     std::vector<Vector<double> *> out_ptr;
     for (auto &v : out)
@@ -266,15 +281,16 @@ namespace Sable
     for (unsigned int i = 0; i < geometry.cells.size(); ++i)
       if (geometry.cells[i].owned)
         {
-          const unsigned int a = geometry.cells[i].iterator->active_cell_index();
-          const double       phi = out[0][a];
-          state.phi[i]           = phi;
+          const unsigned int a =
+            geometry.cells[i].iterator->active_cell_index();
+          const double phi = out[0][a];
+          state.phi[i]     = phi;
           for (unsigned int d = 0; d < dim; ++d)
             state.velocity[i][d] = phi > 0 ? out[1 + d][a] / phi : 0.;
           state.pressure[i] = out[dim + 1][a];
           volume_after += phi * geometry.cells[i].volume;
         }
-    volume_after        = Utilities::MPI::sum(volume_after, comm);
+    volume_after         = Utilities::MPI::sum(volume_after, comm);
     const double deficit = volume_before - volume_after;
 
     // Put a drift (curved boundaries only) back where the grains are: a

@@ -23,15 +23,25 @@ namespace Sable
     static void
     declare_parameters(ParameterHandler &prm)
     {
-      prm.declare_entry("Width", "0.2", Patterns::Double(1e-12),
+      prm.declare_entry("Width",
+                        "0.2",
+                        Patterns::Double(1e-12),
                         "Silo width W (and depth in 3D), in m.");
-      prm.declare_entry("Height", "0.4", Patterns::Double(1e-12),
+      prm.declare_entry("Height",
+                        "0.4",
+                        Patterns::Double(1e-12),
                         "Silo height H, in m.");
-      prm.declare_entry("Orifice width", "0.04", Patterns::Double(0.),
+      prm.declare_entry("Orifice width",
+                        "0.04",
+                        Patterns::Double(0.),
                         "Width of the orifice in the floor, in m.");
-      prm.declare_entry("Horizontal subdivisions", "10", Patterns::Integer(1),
+      prm.declare_entry("Horizontal subdivisions",
+                        "10",
+                        Patterns::Integer(1),
                         "Coarse cells across the width.");
-      prm.declare_entry("Vertical subdivisions", "20", Patterns::Integer(1),
+      prm.declare_entry("Vertical subdivisions",
+                        "20",
+                        Patterns::Integer(1),
                         "Coarse cells along the height.");
     }
 
@@ -66,9 +76,9 @@ namespace Sable
         for (const auto f : cell->face_indices())
           if (cell->face(f)->at_boundary())
             {
-              const Point<dim> c = cell->face(f)->center();
-              const double     tol = 1e-10 * height_;
-              types::boundary_id id = 0;
+              const Point<dim>   c   = cell->face(f)->center();
+              const double       tol = 1e-10 * height_;
+              types::boundary_id id  = 0;
               if (std::abs(c[dim - 1]) < tol)
                 {
                   bool inside = true;

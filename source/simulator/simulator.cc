@@ -22,7 +22,8 @@ namespace Sable
     {
       using Registry = PluginRegistry<Geometry<2>>;
       prm.enter_subsection("Geometry");
-      prm.declare_entry("Model name", "box",
+      prm.declare_entry("Model name",
+                        "box",
                         Patterns::Selection(Registry::names()),
                         "The domain:" + Registry::descriptions());
       Registry::declare_all(prm);
@@ -52,8 +53,9 @@ namespace Sable
     prm.enter_subsection("Geometry");
     {
       const std::string name = prm.get("Model name");
-      geometry = PluginRegistry<Geometry<dim>>::create(name);
-      prm.enter_subsection(PluginRegistry<Geometry<dim>>::subsection_name(name));
+      geometry               = PluginRegistry<Geometry<dim>>::create(name);
+      prm.enter_subsection(
+        PluginRegistry<Geometry<dim>>::subsection_name(name));
       geometry->parse_parameters(prm);
       prm.leave_subsection();
     }
@@ -83,7 +85,8 @@ namespace Sable
     qp_parameters.tolerance     = prm.get_double("Tolerance");
     qp_parameters.fallback_name = prm.get("Fallback solver");
     prm.leave_subsection();
-    qp_solver = create_solid_pressure_solver<dim>(prm, qp_parameters.solver_name);
+    qp_solver =
+      create_solid_pressure_solver<dim>(prm, qp_parameters.solver_name);
     if (qp_parameters.fallback_name != "none" &&
         qp_parameters.fallback_name != qp_parameters.solver_name)
       qp_fallback =
@@ -135,7 +138,8 @@ namespace Sable
   Simulator<dim>::set_initial_condition()
   {
     const QIterated<dim> quadrature(QMidpoint<1>(), samples);
-    FEValues<dim>        fe_values(fe, quadrature,
+    FEValues<dim>        fe_values(fe,
+                            quadrature,
                             update_quadrature_points | update_JxW_values);
     double               worst = 0;
     for (unsigned int c = 0; c < fv.cells.size(); ++c)
@@ -147,22 +151,21 @@ namespace Sable
         double sum = 0, volume = 0;
         for (unsigned int q = 0; q < quadrature.size(); ++q)
           {
-            sum += fe_values.JxW(q) *
-                   initial_condition->solid_fraction(
-                     fe_values.quadrature_point(q));
+            sum += fe_values.JxW(q) * initial_condition->solid_fraction(
+                                        fe_values.quadrature_point(q));
             volume += fe_values.JxW(q);
           }
-        state.phi[c]      = std::max(sum / volume, 0.);
-        worst             = std::max(worst, state.phi[c]);
-        state.velocity[c] = state.phi[c] > 0 ? initial_velocity :
-                                               Tensor<1, dim>();
+        state.phi[c] = std::max(sum / volume, 0.);
+        worst        = std::max(worst, state.phi[c]);
+        state.velocity[c] =
+          state.phi[c] > 0 ? initial_velocity : Tensor<1, dim>();
       }
     worst = Utilities::MPI::max(worst, comm);
     AssertThrow(worst <= run_parameters.phi_max * (1 + 1e-12),
-                ExcMessage("Initial condition: phi_s = " +
-                           std::to_string(worst) +
-                           " exceeds Material/Maximum packing fraction = " +
-                           std::to_string(run_parameters.phi_max) + "."));
+                ExcMessage(
+                  "Initial condition: phi_s = " + std::to_string(worst) +
+                  " exceeds Material/Maximum packing fraction = " +
+                  std::to_string(run_parameters.phi_max) + "."));
     exchange.update(state.phi);
     exchange.update(state.velocity);
     exchange.update(state.pressure);
@@ -185,7 +188,7 @@ namespace Sable
       bool open_local = false;
       for (const auto &f : fv.boundary_faces)
         open_local = open_local || f.kind == BoundaryKind::open;
-      const bool open = Utilities::MPI::logical_or(open_local, comm);
+      const bool open   = Utilities::MPI::logical_or(open_local, comm);
       double     excess = 0, volume = 0;
       for (unsigned int c = 0; c < fv.cells.size(); ++c)
         if (fv.cells[c].owned)
@@ -195,30 +198,29 @@ namespace Sable
           }
       excess = Utilities::MPI::sum(excess, comm);
       volume = Utilities::MPI::sum(volume, comm);
-      AssertThrow(open || excess <= 1e-12 * volume * run_parameters.phi_max,
-                  ExcMessage("Solid pressure: at step " +
-                             std::to_string(state.step + 1) +
-                             " the closed domain is full: the grains need " +
-                             std::to_string(excess / volume /
-                                            run_parameters.phi_max * 100) +
-                             "% more room than phi_max allows" +
-                             (inflow_ids.empty() ?
-                                std::string(".") :
-                                ", fed through the inflow boundaries " +
-                                  inflow_ids + ". Stop the inflow or open a "
-                                               "boundary.")));
+      AssertThrow(
+        open || excess <= 1e-12 * volume * run_parameters.phi_max,
+        ExcMessage(
+          "Solid pressure: at step " + std::to_string(state.step + 1) +
+          " the closed domain is full: the grains need " +
+          std::to_string(excess / volume / run_parameters.phi_max * 100) +
+          "% more room than phi_max allows" +
+          (inflow_ids.empty() ?
+             std::string(".") :
+             ", fed through the inflow boundaries " + inflow_ids +
+               ". Stop the inflow or open a "
+               "boundary.")));
     }
 
     QPResult result = qp_solver->solve(qp, pressure_vector);
     if (result.residual > qp_parameters.tolerance && qp_fallback)
       {
         pcout << "  Solid pressure: " << qp_parameters.solver_name
-              << " ended at residual " << result.residual << " ("
-              << result.note << "); trying " << qp_parameters.fallback_name
-              << std::endl;
+              << " ended at residual " << result.residual << " (" << result.note
+              << "); trying " << qp_parameters.fallback_name << std::endl;
         pressure_vector        = warm;
         const unsigned int its = result.iterations;
-        result = qp_fallback->solve(qp, pressure_vector);
+        result                 = qp_fallback->solve(qp, pressure_vector);
         result.iterations += its;
         result.note = "fallback " + qp_parameters.fallback_name;
       }
@@ -228,8 +230,8 @@ namespace Sable
         AssertThrow(false,
                     ExcMessage(
                       "Solid pressure: the QP did not converge at step " +
-                      std::to_string(state.step + 1) + " (t = " +
-                      std::to_string(state.time) + "): residual " +
+                      std::to_string(state.step + 1) +
+                      " (t = " + std::to_string(state.time) + "): residual " +
                       std::to_string(result.residual) + " > tolerance " +
                       std::to_string(qp_parameters.tolerance) +
                       (result.note.empty() ? "" : "; " + result.note) +
@@ -303,7 +305,8 @@ namespace Sable
                  std::isfinite(state.pressure[c]);
     AssertThrow(Utilities::MPI::min(finite ? 1 : 0, comm) == 1,
                 ExcMessage("A NaN or Inf appeared in phi_s, v_s or p_s at "
-                           "step " + std::to_string(state.step) +
+                           "step " +
+                           std::to_string(state.step) +
                            "; the run stops (the output holds the last "
                            "good state)."));
 
@@ -313,7 +316,10 @@ namespace Sable
         TimerOutput::Scope t(timer, "mesh refinement");
         if (refinement.mark(triangulation, fv, state, run_parameters, p_ref))
           drift = refinement.execute(
-            triangulation, fv, state, run_parameters,
+            triangulation,
+            fv,
+            state,
+            run_parameters,
             [this]() { rebuild(); },
             [this](State<dim> &s) {
               exchange.update(s.phi);
@@ -347,15 +353,15 @@ namespace Sable
           phimin = std::min(phimin, state.phi[c]);
           phimax = std::max(phimax, state.phi[c]);
           pmax   = std::max(pmax, state.pressure[c]);
-          if (state.phi[c] > GranularSolver<dim>::holding_fraction *
-                               run_parameters.phi_max)
+          if (state.phi[c] >
+              GranularSolver<dim>::holding_fraction * run_parameters.phi_max)
             vmax = std::max(vmax, state.velocity[c].norm());
         }
-    volume = Utilities::MPI::sum(volume, comm);
-    phimin = Utilities::MPI::min(phimin, comm);
-    phimax = Utilities::MPI::max(phimax, comm);
-    pmax   = Utilities::MPI::max(pmax, comm);
-    vmax   = Utilities::MPI::max(vmax, comm);
+    volume            = Utilities::MPI::sum(volume, comm);
+    phimin            = Utilities::MPI::min(phimin, comm);
+    phimax            = Utilities::MPI::max(phimax, comm);
+    pmax              = Utilities::MPI::max(pmax, comm);
+    vmax              = Utilities::MPI::max(vmax, comm);
     qp_iterations_max = std::max(qp_iterations_max, qp_result.iterations);
 
     stats.add("step", state.step);
@@ -402,8 +408,7 @@ namespace Sable
     if (root)
       std::filesystem::create_directories(run_parameters.output_directory);
     MPI_Barrier(comm);
-    stats.open(root ? run_parameters.output_directory + "/statistics.csv" :
-                      "");
+    stats.open(root ? run_parameters.output_directory + "/statistics.csv" : "");
 
     {
       TimerOutput::Scope t(timer, "setup");
@@ -418,7 +423,8 @@ namespace Sable
                       ExcMessage("Boundary conditions: boundary id " +
                                  std::to_string(id) +
                                  " does not exist in this geometry (its ids "
-                                 "are " + known + ")."));
+                                 "are " +
+                                 known + ")."));
         }
       triangulation.refine_global(refinement.initial_global_refinement);
       rebuild();
@@ -434,16 +440,15 @@ namespace Sable
     }
 
     pcout << "Sable: " << run_parameters.case_name << '\n'
-          << "  dimension " << dim << ", " << Utilities::MPI::n_mpi_processes(comm)
-          << " MPI rank(s), " << triangulation.n_global_active_cells()
-          << " cells\n"
+          << "  dimension " << dim << ", "
+          << Utilities::MPI::n_mpi_processes(comm) << " MPI rank(s), "
+          << triangulation.n_global_active_cells() << " cells\n"
           << "  solid-pressure QP: " << qp_solver->describe()
           << (qp_fallback ? ", fallback " + qp_fallback->describe() : "")
           << '\n'
           << "  Stokes number: no fluid phase in this run (dry grains"
-          << (run_parameters.fluid_density > 0 ?
-                ", hydrostatic buoyancy only" :
-                "")
+          << (run_parameters.fluid_density > 0 ? ", hydrostatic buoyancy only" :
+                                                 "")
           << "), St = infinity\n"
           << "  output: " << run_parameters.output_directory << std::endl;
 
@@ -513,7 +518,7 @@ namespace Sable
   }
 
   void
-  run_case(const std::string &             filename,
+  run_case(const std::string              &filename,
            const std::vector<std::string> &overrides,
            const MPI_Comm                  comm)
   {

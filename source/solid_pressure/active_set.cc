@@ -27,11 +27,17 @@ namespace Sable
     static void
     declare_parameters(ParameterHandler &prm)
     {
-      prm.declare_entry("Maximum outer iterations", "50", Patterns::Integer(1),
+      prm.declare_entry("Maximum outer iterations",
+                        "50",
+                        Patterns::Integer(1),
                         "Active-set updates before giving up.");
-      prm.declare_entry("Linear tolerance", "1e-12", Patterns::Double(0., 1.),
+      prm.declare_entry("Linear tolerance",
+                        "1e-12",
+                        Patterns::Double(0., 1.),
                         "Relative tolerance of the inner CG solves.");
-      prm.declare_entry("Residual target", "1e-10", Patterns::Double(0., 1.),
+      prm.declare_entry("Residual target",
+                        "1e-10",
+                        Patterns::Double(0., 1.),
                         "Complementarity residual at which the outer loop "
                         "stops once the set is unchanged (dimensionless).");
     }
@@ -51,10 +57,10 @@ namespace Sable
     }
 
     QPResult
-    solve(const QuadraticProgram<dim> &qp,
+    solve(const QuadraticProgram<dim>   &qp,
           TrilinosWrappers::MPI::Vector &p) override
     {
-      const auto &   geometry = *qp.geometry;
+      const auto    &geometry = *qp.geometry;
       const MPI_Comm comm     = qp.communicator;
       QPResult       result;
 
@@ -81,7 +87,7 @@ namespace Sable
                  1. :
                  0.);
           indicator.compress(VectorOperation::insert);
-          ghosted = indicator;
+          ghosted              = indicator;
           unsigned int changes = 0;
           for (unsigned int c = 0; c < geometry.cells.size(); ++c)
             {
@@ -122,7 +128,7 @@ namespace Sable
           TrilinosWrappers::PreconditionAMG::AdditionalData data;
           data.elliptic = true;
           amg.initialize(active_matrix, data);
-          SolverControl control(2000,
+          SolverControl                           control(2000,
                                 std::max(lin_tol * rhs.l2_norm(), 1e-300));
           SolverCG<TrilinosWrappers::MPI::Vector> cg(control);
           try
@@ -151,11 +157,11 @@ namespace Sable
     }
 
   private:
-    unsigned int                   max_outer = 50;
+    unsigned int max_outer = 50;
     /** phi~ >= phi_max (1 - this) counts as packed for a cold start. */
-    static constexpr double        packed_guess = 1e-3;
-    double                         lin_tol   = 1e-12;
-    double                         target    = 1e-10;
+    static constexpr double        packed_guess     = 1e-3;
+    double                         lin_tol          = 1e-12;
+    double                         target           = 1e-10;
     unsigned int                   inner_iterations = 0;
     TrilinosWrappers::SparseMatrix active_matrix;
   };

@@ -28,9 +28,9 @@ namespace Sable
      */
     struct SerialQP
     {
-      unsigned int                          n = 0;
-      std::vector<unsigned int>             row_start, column;
-      std::vector<double>                   value, b;
+      unsigned int              n = 0;
+      std::vector<unsigned int> row_start, column;
+      std::vector<double>       value, b;
       void
       vmult(const double *x, double *y) const
       {
@@ -54,11 +54,11 @@ namespace Sable
       {}
 
       bool
-      get_nlp_info(Ipopt::Index &         n,
-                   Ipopt::Index &         m,
-                   Ipopt::Index &         nnz_jac_g,
-                   Ipopt::Index &         nnz_h_lag,
-                   IndexStyleEnum &       index_style) override
+      get_nlp_info(Ipopt::Index   &n,
+                   Ipopt::Index   &m,
+                   Ipopt::Index   &nnz_jac_g,
+                   Ipopt::Index   &nnz_h_lag,
+                   IndexStyleEnum &index_style) override
       {
         n         = qp.n;
         m         = 0;
@@ -89,7 +89,7 @@ namespace Sable
       }
 
       bool
-      get_starting_point(Ipopt::Index   n,
+      get_starting_point(Ipopt::Index n,
                          bool,
                          Ipopt::Number *x0,
                          bool,
@@ -105,7 +105,9 @@ namespace Sable
       }
 
       bool
-      eval_f(Ipopt::Index n, const Ipopt::Number *q, bool,
+      eval_f(Ipopt::Index         n,
+             const Ipopt::Number *q,
+             bool,
              Ipopt::Number &f) override
       {
         std::vector<double> Aq(n);
@@ -117,7 +119,9 @@ namespace Sable
       }
 
       bool
-      eval_grad_f(Ipopt::Index n, const Ipopt::Number *q, bool,
+      eval_grad_f(Ipopt::Index         n,
+                  const Ipopt::Number *q,
+                  bool,
                   Ipopt::Number *g) override
       {
         qp.vmult(q, g);
@@ -127,15 +131,23 @@ namespace Sable
       }
 
       bool
-      eval_g(Ipopt::Index, const Ipopt::Number *, bool, Ipopt::Index,
+      eval_g(Ipopt::Index,
+             const Ipopt::Number *,
+             bool,
+             Ipopt::Index,
              Ipopt::Number *) override
       {
         return true;
       }
 
       bool
-      eval_jac_g(Ipopt::Index, const Ipopt::Number *, bool, Ipopt::Index,
-                 Ipopt::Index, Ipopt::Index *, Ipopt::Index *,
+      eval_jac_g(Ipopt::Index,
+                 const Ipopt::Number *,
+                 bool,
+                 Ipopt::Index,
+                 Ipopt::Index,
+                 Ipopt::Index *,
+                 Ipopt::Index *,
                  Ipopt::Number *) override
       {
         return true;
@@ -150,8 +162,8 @@ namespace Sable
              const Ipopt::Number *,
              bool,
              Ipopt::Index,
-             Ipopt::Index * iRow,
-             Ipopt::Index * jCol,
+             Ipopt::Index  *iRow,
+             Ipopt::Index  *jCol,
              Ipopt::Number *values) override
       {
         unsigned int e = 0;
@@ -173,8 +185,8 @@ namespace Sable
 
       void
       finalize_solution(Ipopt::SolverReturn,
-                        Ipopt::Index               n,
-                        const Ipopt::Number *      q,
+                        Ipopt::Index         n,
+                        const Ipopt::Number *q,
                         const Ipopt::Number *,
                         const Ipopt::Number *,
                         Ipopt::Index,
@@ -189,7 +201,7 @@ namespace Sable
       }
 
     private:
-      const SerialQP &     qp;
+      const SerialQP      &qp;
       std::vector<double> &x;
     };
   } // namespace
@@ -209,11 +221,17 @@ namespace Sable
     static void
     declare_parameters(ParameterHandler &prm)
     {
-      prm.declare_entry("Tolerance", "1e-10", Patterns::Double(1e-16, 1.),
+      prm.declare_entry("Tolerance",
+                        "1e-10",
+                        Patterns::Double(1e-16, 1.),
                         "Ipopt's tol on the scaled problem (dimensionless).");
-      prm.declare_entry("Maximum iterations", "200", Patterns::Integer(1),
+      prm.declare_entry("Maximum iterations",
+                        "200",
+                        Patterns::Integer(1),
                         "Ipopt's max_iter.");
-      prm.declare_entry("Polish", "true", Patterns::Bool(),
+      prm.declare_entry("Polish",
+                        "true",
+                        Patterns::Bool(),
                         "Refine Ipopt's answer by one solve on its active "
                         "set (kept only when feasible and better).");
     }
@@ -233,11 +251,11 @@ namespace Sable
     }
 
     QPResult
-    solve(const QuadraticProgram<dim> &qp,
+    solve(const QuadraticProgram<dim>   &qp,
           TrilinosWrappers::MPI::Vector &p) override
     {
-      const MPI_Comm comm = qp.communicator;
-      const unsigned int n = qp.rhs.size();
+      const MPI_Comm     comm = qp.communicator;
+      const unsigned int n    = qp.rhs.size();
 
       // Gather the owned rows (global numbering) to rank 0.
       std::vector<types::global_dof_index> rc;
@@ -286,8 +304,9 @@ namespace Sable
           std::vector<std::vector<std::pair<unsigned int, double>>> rowlist(n);
           for (unsigned int r = 0; r < all_rc.size(); ++r)
             for (unsigned int k = 0; k < all_val[r].size(); ++k)
-              rowlist[all_rc[r][2 * k]].emplace_back(
-                all_rc[r][2 * k + 1], all_val[r][k] * qp.p_ref / mean_scale);
+              rowlist[all_rc[r][2 * k]].emplace_back(all_rc[r][2 * k + 1],
+                                                     all_val[r][k] * qp.p_ref /
+                                                       mean_scale);
           s.row_start.assign(n + 1, 0);
           for (unsigned int i = 0; i < n; ++i)
             {
@@ -306,8 +325,9 @@ namespace Sable
               bmax = std::max(bmax, std::abs(bi));
             }
 
-          if (std::none_of(s.b.begin(), s.b.end(),
-                           [](const double x) { return x > 0; }))
+          if (std::none_of(s.b.begin(), s.b.end(), [](const double x) {
+                return x > 0;
+              }))
             {
               // Nothing is over-packed: p = 0 is the solution.
               std::fill(q.begin(), q.end(), 0.);
@@ -369,11 +389,11 @@ namespace Sable
      * q_I >= 0 and A q - b >= 0 off I, and its residual is smaller.
      */
     void
-    polish_on_active_set(const SerialQP &           s,
+    polish_on_active_set(const SerialQP            &s,
                          const std::vector<double> &scale,
                          const double               mean_scale,
-                         std::vector<double> &      q,
-                         std::string &              note) const
+                         std::vector<double>       &q,
+                         std::string               &note) const
     {
       const unsigned int n    = s.n;
       const double       qmax = *std::max_element(q.begin(), q.end());
@@ -384,10 +404,9 @@ namespace Sable
         s.vmult(y.data(), Ay.data());
         double r = 0;
         for (unsigned int i = 0; i < n; ++i)
-          r = std::max(r,
-                       std::abs(std::min(y[i],
-                                         (Ay[i] - s.b[i]) * mean_scale /
-                                           scale[i])));
+          r = std::max(
+            r,
+            std::abs(std::min(y[i], (Ay[i] - s.b[i]) * mean_scale / scale[i])));
         return r;
       };
       // Primal-dual active-set steps from Ipopt's answer: P = {q - lambda /
@@ -423,8 +442,7 @@ namespace Sable
           DynamicSparsityPattern dsp(m, m);
           for (unsigned int i = 0; i < n; ++i)
             if (index[i] >= 0)
-              for (unsigned int k = s.row_start[i]; k < s.row_start[i + 1];
-                   ++k)
+              for (unsigned int k = s.row_start[i]; k < s.row_start[i + 1]; ++k)
                 if (index[s.column[k]] >= 0)
                   dsp.add(index[i], index[s.column[k]]);
           SparsityPattern sp;
@@ -443,7 +461,7 @@ namespace Sable
               }
           try
             {
-              SolverControl control(10 * m + 100,
+              SolverControl            control(10 * m + 100,
                                     1e-14 * std::max(rhs.l2_norm(), 1e-300));
               SolverCG<Vector<double>> cg(control);
               PreconditionSSOR<>       ssor;

@@ -9,8 +9,8 @@ namespace Sable
 
   template <int dim>
   void
-  QuadraticProgram<dim>::reinit(const DoFHandler<dim> &           dof_handler,
-                                const FiniteVolumeGeometry<dim> & geometry_)
+  QuadraticProgram<dim>::reinit(const DoFHandler<dim>           &dof_handler,
+                                const FiniteVolumeGeometry<dim> &geometry_)
   {
     geometry     = &geometry_;
     communicator = dof_handler.get_communicator();
@@ -39,7 +39,7 @@ namespace Sable
 
   template <int dim>
   void
-  QuadraticProgram<dim>::fill(const std::vector<bool> *       mask,
+  QuadraticProgram<dim>::fill(const std::vector<bool>        *mask,
                               TrilinosWrappers::SparseMatrix &m) const
   {
     const auto &cells = geometry->cells;
@@ -49,7 +49,7 @@ namespace Sable
     std::vector<double> diag(cells.size(), 0.);
     for (unsigned int i = 0; i < geometry->interior_faces.size(); ++i)
       {
-        const auto & f = geometry->interior_faces[i];
+        const auto  &f = geometry->interior_faces[i];
         const double T = system->interior_transmissibility[i];
         if (T == 0)
           continue;
@@ -96,8 +96,9 @@ namespace Sable
 
   template <int dim>
   void
-  QuadraticProgram<dim>::assemble_masked(const std::vector<bool> &mask,
-                                         TrilinosWrappers::SparseMatrix &m) const
+  QuadraticProgram<dim>::assemble_masked(
+    const std::vector<bool>        &mask,
+    TrilinosWrappers::SparseMatrix &m) const
   {
     // Always from the current sparsity: the mesh may have changed.
     m.reinit(sparsity);
@@ -106,8 +107,7 @@ namespace Sable
 
   template <int dim>
   double
-  QuadraticProgram<dim>::residual(
-    const TrilinosWrappers::MPI::Vector &p) const
+  QuadraticProgram<dim>::residual(const TrilinosWrappers::MPI::Vector &p) const
   {
     TrilinosWrappers::MPI::Vector lambda(rhs);
     matrix.vmult(lambda, p);

@@ -15,11 +15,11 @@
 #include <sable/simulator/simulator.h>
 
 #include <cmath>
-#include <functional>
-#include <tuple>
 #include <fstream>
+#include <functional>
 #include <iomanip>
 #include <sstream>
+#include <tuple>
 
 using namespace dealii;
 
@@ -98,8 +98,7 @@ end
     Sable::Simulator<2> simulator(prm, MPI_COMM_WORLD);
     simulator.run();
     return {simulator.statistics().last("packed_bed_p_error_l1"),
-            static_cast<unsigned int>(
-              simulator.statistics().last("n_cells"))};
+            static_cast<unsigned int>(simulator.statistics().last("n_cells"))};
   }
 } // namespace
 
@@ -126,7 +125,8 @@ main(int argc, char **argv)
                std::to_string(l) + "\nend\n";
       },
       {0, 1, 2}},
-     {"half-filled disc", [](unsigned int r, double H) { return disc(r, H); },
+     {"half-filled disc",
+      [](unsigned int r, double H) { return disc(r, H); },
       {3, 4, 5}}};
   for (const auto &[name, make, levels] : cases)
     {
@@ -136,10 +136,10 @@ main(int argc, char **argv)
         {
           // Surface cell size: 1/n for the uniform box, 1/(8 2^l) for the
           // adaptive and distorted ones, about R / 2^r in the disc.
-          const double h = name[0] == 'u' ? 1. / level :
-                           name[0] == 'a' ? 1. / (8 * std::pow(2., level)) :
-                           name[0] == 'd' ? 1. / (8 * std::pow(2., level)) :
-                                            0.1 / std::pow(2., level);
+          const double h     = name[0] == 'u' ? 1. / level :
+                               name[0] == 'a' ? 1. / (8 * std::pow(2., level)) :
+                               name[0] == 'd' ? 1. / (8 * std::pow(2., level)) :
+                                                0.1 / std::pow(2., level);
           double       worst = 0;
           unsigned int cells = 0;
           for (const double t : theta)
@@ -165,6 +165,8 @@ main(int argc, char **argv)
     }
   if (Utilities::MPI::this_mpi_process(MPI_COMM_WORLD) == 0)
     std::ofstream("output") << out.str();
-  AssertThrow(ok, ExcMessage("The packed-bed error does not converge at "
-                             "first order:\n" + out.str()));
+  AssertThrow(ok,
+              ExcMessage("The packed-bed error does not converge at "
+                         "first order:\n" +
+                         out.str()));
 }

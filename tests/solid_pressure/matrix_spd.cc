@@ -11,9 +11,9 @@ using namespace SableTest;
 void
 check(const bool disc, std::ostream &out)
 {
-  QPCase             c(disc, false);
-  const auto &       A     = c.qp.matrix;
-  const double       normA = A.frobenius_norm();
+  QPCase                        c(disc, false);
+  const auto                   &A     = c.qp.matrix;
+  const double                  normA = A.frobenius_norm();
   TrilinosWrappers::MPI::Vector x(c.qp.rhs), y(c.qp.rhs), Ax(c.qp.rhs),
     Ay(c.qp.rhs);
   double worst_asym = 0, worst_neg = 0;
@@ -31,8 +31,8 @@ check(const bool disc, std::ostream &out)
       A.vmult(Ay, y);
       const double scale = normA * x.l2_norm() * y.l2_norm();
       worst_asym = std::max(worst_asym, std::abs(y * Ax - x * Ay) / scale);
-      worst_neg  = std::max(worst_neg,
-                           -(x * Ax) / (normA * x.l2_norm() * x.l2_norm()));
+      worst_neg =
+        std::max(worst_neg, -(x * Ax) / (normA * x.l2_norm() * x.l2_norm()));
     }
   x = 1.;
   A.vmult(Ax, x);
@@ -50,18 +50,15 @@ check(const bool disc, std::ostream &out)
       << (kernel < 1e-14 ? "yes" : "no") << '\n';
   AssertThrow(sym && psd && kernel < 1e-14,
               ExcMessage("A is not symmetric positive semidefinite: "
-                         "asymmetry " + std::to_string(worst_asym * 1e16) + "e-16" +
-                         ", negativity " + std::to_string(worst_neg * 1e16) + "e-16" +
-                         ", |A 1| " + std::to_string(kernel * 1e16) + "e-16"));
+                         "asymmetry " +
+                         std::to_string(worst_asym * 1e16) + "e-16" +
+                         ", negativity " + std::to_string(worst_neg * 1e16) +
+                         "e-16" + ", |A 1| " + std::to_string(kernel * 1e16) +
+                         "e-16"));
 }
 
 int
 main(int argc, char **argv)
 {
-  Utilities::MPI::MPI_InitFinalize mpi(argc, argv, 1);
-  std::ostringstream               out;
-  check(false, out);
-  check(true, out);
-  if (Utilities::MPI::this_mpi_process(MPI_COMM_WORLD) == 0)
-    std::ofstream("output") << out.str();
+  return run_on_both_meshes(argc, argv, check);
 }

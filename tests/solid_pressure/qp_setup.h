@@ -16,6 +16,8 @@
 #include <sable/solid_pressure/qp.h>
 
 #include <cmath>
+#include <fstream>
+#include <sstream>
 
 namespace SableTest
 {
@@ -27,7 +29,8 @@ namespace SableTest
   hash(const Point<2> &x, const double seed)
   {
     const double s =
-      std::sin(12.9898 * x[0] * 97.1 + 78.233 * x[1] * 53.3 + seed) * 43758.5453;
+      std::sin(12.9898 * x[0] * 97.1 + 78.233 * x[1] * 53.3 + seed) *
+      43758.5453;
     return s - std::floor(s);
   }
 
@@ -112,6 +115,22 @@ namespace SableTest
     PressureSystem<2>                       system;
     QuadraticProgram<2>                     qp;
   };
+  /**
+   * Run check(disc, out) on the box with hanging nodes and on the disc and
+   * write what it reports to the file 'output' (rank 0).
+   */
+  template <class Check>
+  int
+  run_on_both_meshes(int argc, char **argv, Check check)
+  {
+    Utilities::MPI::MPI_InitFinalize mpi(argc, argv, 1);
+    std::ostringstream               out;
+    check(false, out);
+    check(true, out);
+    if (Utilities::MPI::this_mpi_process(MPI_COMM_WORLD) == 0)
+      std::ofstream("output") << out.str();
+    return 0;
+  }
 } // namespace SableTest
 
 #endif

@@ -23,10 +23,10 @@ check(const bool disc, std::ostream &out)
   auto active = create_solid_pressure_solver<2>(prm, "active set");
 
   TrilinosWrappers::MPI::Vector p1(c.qp.rhs), p2(c.qp.rhs);
-  p1                 = 0;
-  p2                 = 0;
-  const QPResult r1  = ipopt->solve(c.qp, p1);
-  const QPResult r2  = active->solve(c.qp, p2);
+  p1                               = 0;
+  p2                               = 0;
+  const QPResult                r1 = ipopt->solve(c.qp, p1);
+  const QPResult                r2 = active->solve(c.qp, p2);
   TrilinosWrappers::MPI::Vector d(p1);
   d -= p2;
   const double diff = d.linfty_norm() / c.qp.p_ref;
@@ -48,10 +48,5 @@ check(const bool disc, std::ostream &out)
 int
 main(int argc, char **argv)
 {
-  Utilities::MPI::MPI_InitFinalize mpi(argc, argv, 1);
-  std::ostringstream               out;
-  check(false, out);
-  check(true, out);
-  if (Utilities::MPI::this_mpi_process(MPI_COMM_WORLD) == 0)
-    std::ofstream("output") << out.str();
+  return run_on_both_meshes(argc, argv, check);
 }

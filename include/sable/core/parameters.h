@@ -29,7 +29,8 @@ namespace Sable
     static void
     declare_parameters(dealii::ParameterHandler &prm);
 
-    /** Read the shared entries; @p dim selects the default gravity direction. */
+    /** Read the shared entries; @p dim selects the default gravity direction.
+     */
     void
     parse_parameters(dealii::ParameterHandler &prm, const unsigned int dim);
 
@@ -46,11 +47,11 @@ namespace Sable
     unsigned int progress_interval = 50;
 
     // Material.
-    double                      grain_density     = 2500.;
-    double                      fluid_density     = 0.;
-    double                      phi_max           = 0.6;
-    std::vector<double>         gravity;
-    double                      gravity_magnitude = 9.81;
+    double              grain_density = 2500.;
+    double              fluid_density = 0.;
+    double              phi_max       = 0.6;
+    std::vector<double> gravity;
+    double              gravity_magnitude = 9.81;
 
     // Output.
     OutputFormat output_format   = OutputFormat::vtu;
@@ -63,8 +64,8 @@ namespace Sable
    * message naming the file, the line or the entry that is wrong.
    */
   void
-  read_parameters(dealii::ParameterHandler &      prm,
-                  const std::string &             filename,
+  read_parameters(dealii::ParameterHandler       &prm,
+                  const std::string              &filename,
                   const std::vector<std::string> &overrides);
 
   /** Read the entry "Dimension" from a file without declaring the rest. */

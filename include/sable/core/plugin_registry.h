@@ -28,9 +28,9 @@ namespace Sable
     /** How one plugin is declared and created. */
     struct Entry
     {
-      std::string                                  description;
+      std::string                                     description;
       std::function<void(dealii::ParameterHandler &)> declare;
-      std::function<std::unique_ptr<Interface>()>  create;
+      std::function<std::unique_ptr<Interface>()>     create;
     };
 
     /** Add a plugin under @p name. Called by the registration macro. */
@@ -114,25 +114,25 @@ namespace Sable
  * Register the class template @p classname (templated on dim) as a plugin of
  * the interface template @p interface under @p name, for dim = 2 and 3.
  */
-#define SABLE_REGISTER_PLUGIN(interface, classname, name, description)      \
-  namespace                                                                 \
-  {                                                                         \
-    const bool SABLE_CONCAT(sable_registered_2d_, __LINE__) =               \
-      ::Sable::PluginRegistry<interface<2>>::add(                           \
-        name,                                                               \
-        {description,                                                       \
-         &classname<2>::declare_parameters,                                 \
-         []() -> std::unique_ptr<interface<2>> {                            \
-           return std::make_unique<classname<2>>();                         \
-         }});                                                               \
-    const bool SABLE_CONCAT(sable_registered_3d_, __LINE__) =               \
-      ::Sable::PluginRegistry<interface<3>>::add(                           \
-        name,                                                               \
-        {description,                                                       \
-         &classname<3>::declare_parameters,                                 \
-         []() -> std::unique_ptr<interface<3>> {                            \
-           return std::make_unique<classname<3>>();                         \
-         }});                                                               \
+#define SABLE_REGISTER_PLUGIN(interface, classname, name, description) \
+  namespace                                                            \
+  {                                                                    \
+    const bool SABLE_CONCAT(sable_registered_2d_, __LINE__) =          \
+      ::Sable::PluginRegistry<interface<2>>::add(                      \
+        name,                                                          \
+        {description,                                                  \
+         &classname<2>::declare_parameters,                            \
+         []() -> std::unique_ptr<interface<2>> {                       \
+           return std::make_unique<classname<2>>();                    \
+         }});                                                          \
+    const bool SABLE_CONCAT(sable_registered_3d_, __LINE__) =          \
+      ::Sable::PluginRegistry<interface<3>>::add(                      \
+        name,                                                          \
+        {description,                                                  \
+         &classname<3>::declare_parameters,                            \
+         []() -> std::unique_ptr<interface<3>> {                       \
+           return std::make_unique<classname<3>>();                    \
+         }});                                                          \
   }
 
 #endif

@@ -53,7 +53,7 @@ namespace Sable
   public:
     /** Set the run parameters and boundary conditions. */
     void
-    initialize(const RunParameters &           run,
+    initialize(const RunParameters           &run,
                const BoundaryConditions<dim> &boundary_conditions);
 
     /**
@@ -62,16 +62,16 @@ namespace Sable
      */
     double
     stable_time_step(const FiniteVolumeGeometry<dim> &geometry,
-                     const State<dim> &               state,
+                     const State<dim>                &state,
                      const MPI_Comm                   comm) const;
 
     /** Step 1: the predictor and the pressure system, for time step dt. */
     void
     predict(const FiniteVolumeGeometry<dim> &geometry,
-            GhostExchange<dim> &             exchange,
-            const State<dim> &               state,
+            GhostExchange<dim>              &exchange,
+            const State<dim>                &state,
             const double                     dt,
-            PressureSystem<dim> &            system);
+            PressureSystem<dim>             &system);
 
     /**
      * Step 3: correct with the solid pressure in @p state (ghosts valid),
@@ -79,9 +79,9 @@ namespace Sable
      */
     void
     correct(const FiniteVolumeGeometry<dim> &geometry,
-            GhostExchange<dim> &             exchange,
+            GhostExchange<dim>              &exchange,
             const double                     dt,
-            State<dim> &                     state);
+            State<dim>                      &state);
 
     /** Solid volume that left through open boundaries in the last step, m^3. */
     double
@@ -116,9 +116,9 @@ namespace Sable
     static constexpr double holding_fraction = 1e-6;
 
   private:
-    RunParameters                   run;
-    const BoundaryConditions<dim> * bc = nullptr;
-    dealii::Tensor<1, dim>          gravity;
+    RunParameters                  run;
+    const BoundaryConditions<dim> *bc = nullptr;
+    dealii::Tensor<1, dim>         gravity;
 
     // Per-face data of the current step.
     std::vector<double> u_pred, flux_pred, weight;

@@ -29,9 +29,9 @@ namespace Sable
 
     /** Write the fields of @p state at its time. */
     void
-    write(const dealii::DoFHandler<dim> &  dof_handler,
+    write(const dealii::DoFHandler<dim>   &dof_handler,
           const FiniteVolumeGeometry<dim> &geometry,
-          const State<dim> &               state);
+          const State<dim>                &state);
 
     /** Time of the last output (-1 before the first). */
     double
@@ -48,12 +48,12 @@ namespace Sable
     }
 
   private:
-    std::string                                       directory;
-    OutputFormat                                      format = OutputFormat::vtu;
-    unsigned int                                      counter = 0;
-    double                                            last_written = -1;
-    std::vector<std::pair<double, std::string>>       pvd_records;
-    std::vector<dealii::XDMFEntry>                    xdmf_entries;
+    std::string                                 directory;
+    OutputFormat                                format  = OutputFormat::vtu;
+    unsigned int                                counter = 0;
+    double                                      last_written = -1;
+    std::vector<std::pair<double, std::string>> pvd_records;
+    std::vector<dealii::XDMFEntry>              xdmf_entries;
   };
 } // namespace Sable
 

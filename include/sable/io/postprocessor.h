@@ -18,8 +18,8 @@ namespace Sable
   struct StepContext
   {
     const FiniteVolumeGeometry<dim> &geometry;
-    const State<dim> &               state;
-    const RunParameters &            run;
+    const State<dim>                &state;
+    const RunParameters             &run;
     /** p_ref = phi_max rho_s |g| H, in Pa. */
     double p_ref;
     /** Solid volume now and before the step, in m^3. */

@@ -68,8 +68,8 @@ namespace Sable
 
     /** Rebuild everything for the current mesh of @p dof_handler. */
     void
-    reinit(const dealii::DoFHandler<dim> &   dof_handler,
-           const BoundaryConditions<dim> &   boundary_conditions);
+    reinit(const dealii::DoFHandler<dim> &dof_handler,
+           const BoundaryConditions<dim> &boundary_conditions);
 
     std::vector<Cell>         cells;
     std::vector<InteriorFace> interior_faces;

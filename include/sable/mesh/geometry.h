@@ -84,7 +84,7 @@ namespace Sable
     /** The velocity of wall @p id at @p x, in m/s (rotation about an axis). */
     dealii::Tensor<1, dim>
     wall_velocity(const dealii::types::boundary_id id,
-                  const dealii::Point<dim> &       x) const;
+                  const dealii::Point<dim>        &x) const;
 
     /** Solid fraction of the grains that enter through inflow boundaries. */
     double inflow_solid_fraction = 0;

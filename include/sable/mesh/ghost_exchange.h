@@ -57,7 +57,7 @@ namespace Sable
     }
 
   private:
-    const FiniteVolumeGeometry<dim> *     geometry = nullptr;
+    const FiniteVolumeGeometry<dim>      *geometry = nullptr;
     dealii::TrilinosWrappers::MPI::Vector owned, ghosted;
   };
 } // namespace Sable

@@ -35,8 +35,8 @@ namespace Sable
     /** Indicator per local cell of @p geometry (owned entries used). */
     virtual std::vector<double>
     indicator(const FiniteVolumeGeometry<dim> &geometry,
-              const State<dim> &               state,
-              const RunParameters &            run,
+              const State<dim>                &state,
+              const RunParameters             &run,
               const double                     p_ref) const = 0;
   };
 
@@ -63,9 +63,9 @@ namespace Sable
     /** Flag cells from the criteria; returns whether any flag is set. */
     bool
     mark(dealii::parallel::distributed::Triangulation<dim> &tria,
-         const FiniteVolumeGeometry<dim> &                  geometry,
-         const State<dim> &                                 state,
-         const RunParameters &                              run,
+         const FiniteVolumeGeometry<dim>                   &geometry,
+         const State<dim>                                  &state,
+         const RunParameters                               &run,
          const double                                       p_ref) const;
 
     /**
@@ -75,11 +75,11 @@ namespace Sable
      */
     double
     execute(dealii::parallel::distributed::Triangulation<dim> &tria,
-            const FiniteVolumeGeometry<dim> &                  geometry,
-            State<dim> &                                       state,
-            const RunParameters &                              run,
-            const std::function<void()> &                      rebuild,
-            const std::function<void(State<dim> &)> &          exchange) const;
+            const FiniteVolumeGeometry<dim>                   &geometry,
+            State<dim>                                        &state,
+            const RunParameters                               &run,
+            const std::function<void()>                       &rebuild,
+            const std::function<void(State<dim> &)>           &exchange) const;
 
     unsigned int initial_global_refinement   = 0;
     unsigned int initial_adaptive_refinement = 0;

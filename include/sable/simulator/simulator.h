@@ -65,54 +65,55 @@ namespace Sable
     QPResult
     solve_solid_pressure();
     void
-    record(const double previous_volume, const QPResult &qp_result,
-           const double drift);
+    record(const double    previous_volume,
+           const QPResult &qp_result,
+           const double    drift);
     void
     write_testing_output() const;
 
-    MPI_Comm                                        comm;
-    dealii::ConditionalOStream                      pcout;
-    RunParameters                                   run_parameters;
+    MPI_Comm                                          comm;
+    dealii::ConditionalOStream                        pcout;
+    RunParameters                                     run_parameters;
     dealii::parallel::distributed::Triangulation<dim> triangulation;
-    dealii::FE_DGQ<dim>                             fe;
-    dealii::DoFHandler<dim>                         dof_handler;
+    dealii::FE_DGQ<dim>                               fe;
+    dealii::DoFHandler<dim>                           dof_handler;
 
-    std::unique_ptr<Geometry<dim>>                  geometry;
-    BoundaryConditions<dim>                         boundary_conditions;
-    FiniteVolumeGeometry<dim>                       fv;
-    GhostExchange<dim>                              exchange;
-    State<dim>                                      state;
+    std::unique_ptr<Geometry<dim>> geometry;
+    BoundaryConditions<dim>        boundary_conditions;
+    FiniteVolumeGeometry<dim>      fv;
+    GhostExchange<dim>             exchange;
+    State<dim>                     state;
 
-    std::unique_ptr<InitialCondition<dim>>          initial_condition;
-    dealii::Tensor<1, dim>                          initial_velocity;
-    unsigned int                                    samples = 8;
+    std::unique_ptr<InitialCondition<dim>> initial_condition;
+    dealii::Tensor<1, dim>                 initial_velocity;
+    unsigned int                           samples = 8;
 
-    GranularSolver<dim>                             granular;
-    PressureSystem<dim>                             pressure_system;
-    QuadraticProgram<dim>                           qp;
-    SolidPressureParameters                         qp_parameters;
-    std::unique_ptr<SolidPressureSolver<dim>>       qp_solver, qp_fallback;
-    dealii::TrilinosWrappers::MPI::Vector           pressure_vector;
+    GranularSolver<dim>                       granular;
+    PressureSystem<dim>                       pressure_system;
+    QuadraticProgram<dim>                     qp;
+    SolidPressureParameters                   qp_parameters;
+    std::unique_ptr<SolidPressureSolver<dim>> qp_solver, qp_fallback;
+    dealii::TrilinosWrappers::MPI::Vector     pressure_vector;
 
-    AdaptiveRefinement<dim>                         refinement;
+    AdaptiveRefinement<dim>                          refinement;
     std::vector<std::unique_ptr<Postprocessor<dim>>> postprocessors;
-    FieldOutput<dim>                                output;
-    Statistics                                      stats;
+    FieldOutput<dim>                                 output;
+    Statistics                                       stats;
 
-    std::string                                     case_file_name;
+    std::string case_file_name;
     /** The inflow boundary ids, for messages. */
-    std::string                                     inflow_ids;
-    double                                          next_output_time = 0;
-    double                                          p_ref            = 1;
-    unsigned int                                    qp_iterations_max = 0;
-    double                                          transport_mismatch = 0;
-    dealii::Timer                                   wall_clock;
-    dealii::TimerOutput                             timer;
+    std::string         inflow_ids;
+    double              next_output_time   = 0;
+    double              p_ref              = 1;
+    unsigned int        qp_iterations_max  = 0;
+    double              transport_mismatch = 0;
+    dealii::Timer       wall_clock;
+    dealii::TimerOutput timer;
   };
 
   /** Read @p filename (with overrides) and run it in its dimension. */
   void
-  run_case(const std::string &             filename,
+  run_case(const std::string              &filename,
            const std::vector<std::string> &overrides,
            const MPI_Comm                  comm);
 } // namespace Sable

@@ -26,7 +26,7 @@ namespace Sable
   public:
     /** Set up the sparsity of A for the current mesh. */
     void
-    reinit(const dealii::DoFHandler<dim> &  dof_handler,
+    reinit(const dealii::DoFHandler<dim>   &dof_handler,
            const FiniteVolumeGeometry<dim> &geometry);
 
     /** Assemble A and b from the face transmissibilities of @p system. */
@@ -39,7 +39,7 @@ namespace Sable
      * cell) replaced by their diagonal. Symmetric positive semidefinite too.
      */
     void
-    assemble_masked(const std::vector<bool> &               mask,
+    assemble_masked(const std::vector<bool>                &mask,
                     dealii::TrilinosWrappers::SparseMatrix &m) const;
 
     /**
@@ -71,10 +71,11 @@ namespace Sable
 
   private:
     void
-    fill(const std::vector<bool> *mask, dealii::TrilinosWrappers::SparseMatrix &m) const;
+    fill(const std::vector<bool>                *mask,
+         dealii::TrilinosWrappers::SparseMatrix &m) const;
 
     dealii::TrilinosWrappers::SparsityPattern sparsity;
-    const PressureSystem<dim> *               system = nullptr;
+    const PressureSystem<dim>                *system = nullptr;
   };
 
   /**

@@ -32,7 +32,7 @@ namespace Sable
      * in the result.
      */
     virtual QPResult
-    solve(const QuadraticProgram<dim> &          qp,
+    solve(const QuadraticProgram<dim>           &qp,
           dealii::TrilinosWrappers::MPI::Vector &p) = 0;
 
     /** One line for the banner: what the solver is and where it runs. */
@@ -48,7 +48,7 @@ namespace Sable
     declare_parameters(dealii::ParameterHandler &prm);
 
     std::string solver_name;
-    double      tolerance      = 1e-6;
+    double      tolerance = 1e-6;
     std::string fallback_name;
   };
 
@@ -56,7 +56,7 @@ namespace Sable
   template <int dim>
   std::unique_ptr<SolidPressureSolver<dim>>
   create_solid_pressure_solver(dealii::ParameterHandler &prm,
-                               const std::string &       name);
+                               const std::string        &name);
 } // namespace Sable
 
 #endif
