@@ -44,9 +44,8 @@ namespace Sable
 
   /**
    * The solid pressure: the largest jump of p_s across the faces of a cell,
-   * relative to the hydrostatic jump over one cell of the finest level
-   * allowed, phi_max rho_s |g| h (so a smooth hydrostatic field gives about
-   * h / h_finest).
+   * relative to p_ref = phi_max rho_s |g| H (times a scale). A hydrostatic
+   * bed gives about h / H, so the threshold picks a cell size.
    */
   template <int dim>
   class SolidPressureCriterion : public RefinementCriterion<dim>

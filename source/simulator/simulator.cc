@@ -381,8 +381,7 @@ namespace Sable
     stats.add("qp_transport_mismatch", state.step ? transport_mismatch : 0.);
     stats.add("wall_time", wall_clock.wall_time());
 
-    // Volume lost to a curved-boundary drift that could not be put back
-    // counts as exchange; on straight-sided meshes the drift is zero.
+    // What entered minus what left through the boundary in this step.
     const double exchange_volume =
       state.step ? granular.last_inflow() - granular.last_outflow() : 0.;
     const StepContext<dim> ctx{fv,

@@ -67,7 +67,6 @@ namespace Sable
       TrilinosWrappers::MPI::Vector lambda(qp.rhs), rhs(qp.rhs),
         ghosted(geometry.owned_dofs, geometry.relevant_dofs, comm);
       std::vector<bool> mask(geometry.cells.size(), false);
-      unsigned int      inner = 0;
 
       // From a cold start (p = 0) the set would grow by about one cell layer
       // per iteration; start instead from every cell that the predictor
@@ -140,7 +139,6 @@ namespace Sable
               result.note = "inner CG did not converge";
               break;
             }
-          inner += control.last_step();
           for (const auto i : geometry.owned_dofs)
             p[i] = std::max(static_cast<double>(p[i]), 0.);
           p.compress(VectorOperation::insert);
@@ -152,17 +150,15 @@ namespace Sable
       if (!result.converged && result.note.empty())
         result.note = "active set did not settle in " +
                       std::to_string(max_outer) + " iterations";
-      inner_iterations = inner;
       return result;
     }
 
   private:
     unsigned int max_outer = 50;
     /** phi~ >= phi_max (1 - this) counts as packed for a cold start. */
-    static constexpr double        packed_guess     = 1e-3;
-    double                         lin_tol          = 1e-12;
-    double                         target           = 1e-10;
-    unsigned int                   inner_iterations = 0;
+    static constexpr double        packed_guess = 1e-3;
+    double                         lin_tol      = 1e-12;
+    double                         target       = 1e-10;
     TrilinosWrappers::SparseMatrix active_matrix;
   };
 } // namespace Sable

@@ -100,7 +100,6 @@ namespace Sable
     FieldOutput<dim>                                 output;
     Statistics                                       stats;
 
-    std::string case_file_name;
     /** The inflow boundary ids, for messages. */
     std::string         inflow_ids;
     double              next_output_time   = 0;
