@@ -263,14 +263,19 @@ namespace Sable
                        std::min(state.phi[f.a], state.phi[f.b]) / state.phi[c]);
             if (w <= 0)
               continue;
-            // At a free surface (blended weight) the thin side takes the
-            // velocity its flux implies, relative to its own: that is what
-            // holds a thin layer resting on a packed bed. Elsewhere both
-            // sides take the pressure impulse.
+            // The face moves at `final` after the correction. Material that
+            // runs into the face faster than that is stopped there
+            // (inelastic contact: a thin layer landing on a bed, grains
+            // falling onto slower ones); material that moves away only feels
+            // the pressure impulse. At rest both give the same impulse.
             const double own =
               f.normal * state.velocity[c] + dt * (gravity * f.direction);
-            const double impulse =
-              du[i] + surface[i] * (u_material[i] - own - du[i]);
+            const double final_velocity =
+              u_pred[i] + du[i] +
+              surface[i] * (u_material[i] - u_pred[i] - du[i]);
+            const bool approaching =
+              (c == f.a ? own > final_velocity : own < final_velocity);
+            const double impulse = approaching ? final_velocity - own : du[i];
             M += w * outer_product(f.direction, f.direction);
             r += w * impulse * f.direction;
             largest = std::max(largest, std::abs(impulse));
