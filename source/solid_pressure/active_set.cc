@@ -5,6 +5,8 @@
 
 #include <sable/solid_pressure/solver.h>
 
+#include <memory>
+
 namespace Sable
 {
   using namespace dealii;
@@ -35,6 +37,12 @@ namespace Sable
                         "1e-12",
                         Patterns::Double(0., 1.),
                         "Relative tolerance of the inner CG solves.");
+      prm.declare_entry("Preconditioner reuse",
+                        "0.02",
+                        Patterns::Double(0., 1.),
+                        "Keep the AMG hierarchy while the active set differs "
+                        "from the one it was built for in at most this "
+                        "fraction of the cells (0: rebuild every time).");
       prm.declare_entry("Residual target",
                         "1e-10",
                         Patterns::Double(0., 1.),
@@ -45,9 +53,10 @@ namespace Sable
     void
     parse_parameters(ParameterHandler &prm) override
     {
-      max_outer = prm.get_integer("Maximum outer iterations");
-      lin_tol   = prm.get_double("Linear tolerance");
-      target    = prm.get_double("Residual target");
+      max_outer      = prm.get_integer("Maximum outer iterations");
+      lin_tol        = prm.get_double("Linear tolerance");
+      target         = prm.get_double("Residual target");
+      reuse_fraction = prm.get_double("Preconditioner reuse");
     }
 
     std::string
@@ -123,18 +132,49 @@ namespace Sable
               p = 0;
               continue;
             }
-          TrilinosWrappers::PreconditionAMG                 amg;
-          TrilinosWrappers::PreconditionAMG::AdditionalData data;
-          data.elliptic = true;
-          amg.initialize(active_matrix, data);
-          SolverControl                           control(2000,
-                                std::max(lin_tol * rhs.l2_norm(), 1e-300));
-          SolverCG<TrilinosWrappers::MPI::Vector> cg(control);
-          try
+          // Reuse the AMG hierarchy while the set changes in few cells (it
+          // stays a good preconditioner of the nearby matrix); rebuild it on
+          // a new mesh, a larger change, or when CG fails with it.
+          unsigned int changed_since_setup = 0;
+          if (amg && amg_generation == qp.generation)
+            for (unsigned int c = 0; c < geometry.cells.size(); ++c)
+              changed_since_setup +=
+                geometry.cells[c].owned && mask[c] != amg_mask[c];
+          changed_since_setup = Utilities::MPI::sum(changed_since_setup, comm);
+          const bool reuse =
+            amg && amg_generation == qp.generation &&
+            changed_since_setup <= reuse_fraction * qp.rhs.size();
+          bool solved = false;
+          for (unsigned int attempt = 0; attempt < 2 && !solved; ++attempt)
             {
-              cg.solve(active_matrix, p, rhs, amg);
+              if (!reuse || attempt > 0)
+                {
+                  amg_matrix.copy_from(active_matrix);
+                  amg = std::make_unique<TrilinosWrappers::PreconditionAMG>();
+                  TrilinosWrappers::PreconditionAMG::AdditionalData data;
+                  data.elliptic = true;
+                  amg->initialize(amg_matrix, data);
+                  amg_mask       = mask;
+                  amg_generation = qp.generation;
+                  ++setups;
+                }
+              SolverControl                           control(2000,
+                                    std::max(lin_tol * rhs.l2_norm(), 1e-300));
+              SolverCG<TrilinosWrappers::MPI::Vector> cg(control);
+              const TrilinosWrappers::MPI::Vector     start(p);
+              try
+                {
+                  cg.solve(active_matrix, p, rhs, *amg);
+                  solved = true;
+                }
+              catch (const std::exception &)
+                {
+                  p = start;
+                  if (!reuse || attempt > 0)
+                    break;
+                }
             }
-          catch (const std::exception &)
+          if (!solved)
             {
               result.note = "inner CG did not converge";
               break;
@@ -160,6 +200,16 @@ namespace Sable
     double                         lin_tol      = 1e-12;
     double                         target       = 1e-10;
     TrilinosWrappers::SparseMatrix active_matrix;
+    double                         reuse_fraction = 0.02;
+    /** The AMG hierarchy, the matrix it was built on, and for which set. */
+    std::unique_ptr<TrilinosWrappers::PreconditionAMG> amg;
+    TrilinosWrappers::SparseMatrix                     amg_matrix;
+    std::vector<bool>                                  amg_mask;
+    unsigned int                                       amg_generation = 0;
+
+  public:
+    /** Number of AMG set-ups so far (for the benchmark). */
+    unsigned int setups = 0;
   };
 } // namespace Sable
 

@@ -13,6 +13,7 @@ namespace Sable
                                 const FiniteVolumeGeometry<dim> &geometry_)
   {
     geometry     = &geometry_;
+    ++generation;
     communicator = dof_handler.get_communicator();
     sparsity.reinit(geometry->owned_dofs,
                     geometry->owned_dofs,

@@ -69,6 +69,9 @@ namespace Sable
     /** The MPI communicator. */
     MPI_Comm communicator = MPI_COMM_WORLD;
 
+    /** Incremented by every reinit(): solvers drop what they keep per mesh. */
+    unsigned int generation = 0;
+
   private:
     void
     fill(const std::vector<bool>                *mask,
