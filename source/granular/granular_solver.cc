@@ -63,7 +63,6 @@ namespace Sable
     weight.assign(nfaces, 0.);
     bu_pred.assign(nbf, 0.);
     bflux_pred.assign(nbf, 0.);
-    bweight.assign(nbf, 0.);
     system.interior_transmissibility.assign(nfaces, 0.);
     system.boundary_transmissibility.assign(nbf, 0.);
 
@@ -120,7 +119,6 @@ namespace Sable
                   bu_pred[j] = u;
                   // Nothing enters through an open boundary.
                   bflux_pred[j] = pa * std::max(u, 0.) * f.area;
-                  bweight[j]    = 1. / rho;
                   system.boundary_transmissibility[j] =
                     dt * dt * f.area / (rho * f.distance);
                 }
@@ -206,10 +204,6 @@ namespace Sable
           continue;
         const double dp = -dt * (p[f.b] - p[f.a]) / (rho * pmax * f.distance);
         flux[i] += weight[i] * rho * pmax * dp * f.area;
-        // The face velocity the moving material really has: its flux over
-        // its upwind fraction. Where the upwind weight is not blended this
-        // is u~ + dp; at a free surface it is what holds a thin layer resting
-        // on a packed bed (zero flux).
         // The velocity of the predictor's upwind material after the
         // correction, from the fraction of its predicted flux that is left:
         // between 0 (stopped, or pushed back) and u~.
@@ -226,7 +220,8 @@ namespace Sable
           {
             const double d = dt * p[f.a] / (rho * state.phi[f.a] * f.distance);
             bdu[j]         = d;
-            bflux[j] += bweight[j] * rho * state.phi[f.a] * d * f.area;
+            // The pressure moves the cell's own material out: phi_a d |f|.
+            bflux[j] += state.phi[f.a] * d * f.area;
           }
         else if (f.kind == BoundaryKind::wall)
           bdu[j] = bc->wall_velocity(f.id, f.center) * f.normal - bu_pred[j];

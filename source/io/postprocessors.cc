@@ -1,5 +1,6 @@
 #include <deal.II/base/mpi.h>
 
+#include <sable/granular/granular_solver.h>
 #include <sable/io/postprocessor.h>
 
 #include <cmath>
@@ -234,7 +235,8 @@ namespace Sable
       for (unsigned int c = 0; c < cells.size(); ++c)
         if (cells[c].owned)
           {
-            if (ctx.state.phi[c] > 1e-6 * ctx.run.phi_max)
+            if (ctx.state.phi[c] >
+                GranularSolver<dim>::holding_fraction * ctx.run.phi_max)
               vmax = std::max(vmax, ctx.state.velocity[c].norm());
             const double y = cells[c].centroid * up;
             if (y >= H || y < base)

@@ -124,7 +124,7 @@ namespace Sable
     std::vector<double> u_pred, flux_pred, weight;
     /** How much of a free surface each face is (0: none, 1: fully). */
     std::vector<double> surface;
-    std::vector<double> bu_pred, bflux_pred, bweight;
+    std::vector<double> bu_pred, bflux_pred;
     double              outflow = 0, inflow = 0;
   };
 } // namespace Sable
