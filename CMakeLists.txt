@@ -37,7 +37,9 @@ set(SABLE_SOURCES
   source/mesh/gmsh.cc
   source/mesh/finite_volume_geometry.cc
   source/mesh/refinement.cc
+  source/rheology/friction_models.cc
   source/granular/initial_condition.cc
+  source/granular/friction_solver.cc
   source/granular/granular_solver.cc
   source/solid_pressure/qp.cc
   source/solid_pressure/solver.cc
@@ -45,6 +47,7 @@ set(SABLE_SOURCES
   source/solid_pressure/active_set.cc
   source/io/output.cc
   source/io/postprocessors.cc
+  source/io/flow_postprocessors.cc
   source/simulator/simulator.cc
   )
 

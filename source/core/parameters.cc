@@ -66,6 +66,11 @@ namespace Sable
                         "2500",
                         Patterns::Double(1e-6),
                         "Density of the grain material rho_s, in kg/m^3.");
+      prm.declare_entry("Grain diameter",
+                        "0.001",
+                        Patterns::Double(1e-9),
+                        "Diameter of the grains d_s, in m (used by the mu(I) "
+                        "rheology and by the drag laws).");
       prm.declare_entry("Fluid density",
                         "0",
                         Patterns::Double(0.),
@@ -123,6 +128,7 @@ namespace Sable
 
     prm.enter_subsection("Material");
     grain_density               = prm.get_double("Grain density");
+    grain_diameter              = prm.get_double("Grain diameter");
     fluid_density               = prm.get_double("Fluid density");
     phi_max                     = prm.get_double("Maximum packing fraction");
     gravity_magnitude           = prm.get_double("Gravity magnitude");

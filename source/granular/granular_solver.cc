@@ -61,6 +61,7 @@ namespace Sable
     surface.assign(nfaces, 0.);
     flux_pred.assign(nfaces, 0.);
     weight.assign(nfaces, 0.);
+    distance.assign(nfaces, 1.);
     bu_pred.assign(nbf, 0.);
     bflux_pred.assign(nbf, 0.);
     system.interior_transmissibility.assign(nfaces, 0.);
@@ -96,8 +97,31 @@ namespace Sable
         // A free surface only where one side holds much more than the other.
         surface[i] = blend * (1. - up / std::max(other, up));
         weight[i]  = pushed / (rho * pmax);
+        // Ghost-fluid free surface: between a cell that bears load (p_s > 0
+        // in the last step) and one that does not, p_s = 0 holds at the
+        // surface inside the unloaded cell, at the height its fill gives
+        // above the face, not at its centroid. The loaded cell then carries
+        // the weight of the material above it to second order.
+        distance[i]       = f.distance;
+        const auto  &ca   = cells[f.a];
+        const auto  &cb   = cells[f.b];
+        const double g_n  = gravity.norm();
+        const bool   la   = state.pressure[f.a] > load_fraction * rho *
+                                                 run.phi_max * g_n * ca.h;
+        const bool   lb   = state.pressure[f.b] > load_fraction * rho *
+                                                 run.phi_max * g_n * cb.h;
+        if (la != lb)
+          {
+            const double h_loaded = la ? ca.h : cb.h;
+            const double d_loaded =
+              f.distance * h_loaded / (ca.h + cb.h);
+            const double fill =
+              std::min(1., (la ? pb : pa) / run.phi_max);
+            distance[i] =
+              d_loaded + 2. * fill * (f.distance - d_loaded);
+          }
         system.interior_transmissibility[i] =
-          dt * dt * f.area * weight[i] / f.distance;
+          dt * dt * f.area * weight[i] / distance[i];
       }
 
     outflow = inflow = 0;
@@ -202,7 +226,7 @@ namespace Sable
         const double pmax = std::max(state.phi[f.a], state.phi[f.b]);
         if (pmax <= empty)
           continue;
-        const double dp = -dt * (p[f.b] - p[f.a]) / (rho * pmax * f.distance);
+        const double dp = -dt * (p[f.b] - p[f.a]) / (rho * pmax * distance[i]);
         flux[i] += weight[i] * rho * pmax * dp * f.area;
         // The velocity of the predictor's upwind material after the
         // correction, from the fraction of its predicted flux that is left:
@@ -307,6 +331,15 @@ namespace Sable
       }
     exchange.update(v_new);
 
+    // Friction acts on the corrected velocity, with the new p_s: on a
+    // velocity that no longer holds the part the pressure removes, so a
+    // pile at rest gains no downhill speed from gravity.
+    friction_result = FrictionResult();
+    if (friction && friction->active())
+      friction_result =
+        friction->apply(
+          geometry, exchange, state.phi, p, distance, dt, v_new);
+
     // Transport of phi_s and of the momentum with the corrected fluxes.
     double out_local = 0, in_local = 0;
     for (unsigned int c = 0; c < cells.size(); ++c)
@@ -354,9 +387,12 @@ namespace Sable
         state.velocity[c] = m / std::max(phi_new, empty);
       }
 
-    // No-slip walls: the grains next to them take the wall's tangential
-    // velocity within the step.
-    for (unsigned int j = 0; j < geometry.boundary_faces.size(); ++j)
+    // No-slip walls without friction: the grains next to them take the
+    // wall's tangential velocity within the step (with friction the
+    // implicit step holds them).
+    const bool reset_no_slip = !(friction && friction->handles_no_slip());
+    for (unsigned int j = 0; reset_no_slip && j < geometry.boundary_faces.size();
+         ++j)
       {
         const auto &f = geometry.boundary_faces[j];
         if (f.kind != BoundaryKind::wall || !bc->no_slip(f.id) ||

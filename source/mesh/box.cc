@@ -34,6 +34,12 @@ namespace Sable
                         "8,8,8",
                         Patterns::List(Patterns::Integer(1), 2, 3),
                         "Coarse cells along each axis.");
+      prm.declare_entry("Periodic axes",
+                        "",
+                        Patterns::List(Patterns::Integer(0, 2)),
+                        "Axes along which the box is periodic (0: x, 1: y, "
+                        "2: z); their boundary ids are then not boundaries. "
+                        "An infinite layer on a slope is periodic along 0.");
       prm.declare_entry("Random distortion",
                         "0",
                         Patterns::Double(0., 0.4),
@@ -56,6 +62,17 @@ namespace Sable
           subdivisions[d] = Utilities::string_to_int(n[d]);
         }
       distortion = prm.get_double("Random distortion");
+      periodic   = parse_ids(prm.get("Periodic axes"),
+                           "Geometry/Box/Periodic axes");
+      for (const unsigned int axis : periodic)
+        AssertThrow(axis < dim,
+                    ExcMessage("Geometry/Box/Periodic axes: axis " +
+                               std::to_string(axis) +
+                               " does not exist in " + std::to_string(dim) +
+                               "D."));
+      AssertThrow(periodic.empty() || distortion == 0,
+                  ExcMessage("Geometry/Box: a periodic box cannot be "
+                             "distorted."));
     }
 
     void
@@ -95,6 +112,14 @@ namespace Sable
             },
             tria);
         }
+      std::vector<GridTools::PeriodicFacePair<
+        typename parallel::distributed::Triangulation<dim>::cell_iterator>>
+        pairs;
+      for (const unsigned int axis : periodic)
+        GridTools::collect_periodic_faces(
+          tria, 2 * axis, 2 * axis + 1, axis, pairs);
+      if (!pairs.empty())
+        tria.add_periodicity(pairs);
     }
 
     double
@@ -107,6 +132,7 @@ namespace Sable
     Point<dim>                  extent;
     std::array<unsigned int, 3> subdivisions{{8, 8, 8}};
     double                      distortion = 0;
+    std::vector<unsigned int>   periodic;
   };
 } // namespace Sable
 

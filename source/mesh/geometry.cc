@@ -48,6 +48,13 @@ namespace Sable
                       Patterns::List(Patterns::Integer(0)),
                       "Wall ids where the grains take the wall velocity; the "
                       "other walls are free-slip.");
+    prm.declare_entry("Wall friction",
+                      "",
+                      Patterns::Map(Patterns::Integer(0), Patterns::Double(0.)),
+                      "Coulomb wall friction, as a list of id:mu_w pairs (for "
+                      "example 0:0.3, 1:0.3): the grains slide along wall id "
+                      "with a shear stress of at most mu_w p_s. Walls not "
+                      "listed (and not no slip) are free-slip.");
     prm.declare_entry("Rotating boundaries",
                       "",
                       Patterns::List(Patterns::Integer(0)),
@@ -78,6 +85,17 @@ namespace Sable
                             "Boundary conditions/No slip boundaries");
     rotating_ids          = parse_ids(prm.get("Rotating boundaries"),
                              "Boundary conditions/Rotating boundaries");
+    wall_friction_coefficients.clear();
+    for (const auto &entry :
+         Utilities::split_string_list(prm.get("Wall friction"), ','))
+      {
+        const auto pair = Utilities::split_string_list(entry, ':');
+        AssertThrow(pair.size() == 2,
+                    ExcMessage("Boundary conditions/Wall friction: <" + entry +
+                               "> is not of the form id:mu_w."));
+        wall_friction_coefficients[Utilities::string_to_int(pair[0])] =
+          Utilities::string_to_double(pair[1]);
+      }
     inflow_solid_fraction = prm.get_double("Inflow solid fraction");
     if (!inflow_ids.empty() ||
         !Utilities::trim(prm.get("Inflow velocity")).empty())
@@ -121,6 +139,14 @@ namespace Sable
   }
 
   template <int dim>
+  double
+  BoundaryConditions<dim>::wall_friction(const types::boundary_id id) const
+  {
+    const auto it = wall_friction_coefficients.find(id);
+    return it == wall_friction_coefficients.end() ? 0. : it->second;
+  }
+
+  template <int dim>
   Tensor<1, dim>
   BoundaryConditions<dim>::wall_velocity(const types::boundary_id id,
                                          const Point<dim>        &x) const
@@ -142,6 +168,8 @@ namespace Sable
     std::vector<unsigned int> all = open_ids;
     for (const auto *list : {&inflow_ids, &no_slip_ids, &rotating_ids})
       all.insert(all.end(), list->begin(), list->end());
+    for (const auto &entry : wall_friction_coefficients)
+      all.push_back(entry.first);
     return all;
   }
 

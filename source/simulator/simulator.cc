@@ -32,6 +32,7 @@ namespace Sable
     BoundaryConditions<2>::declare_parameters(prm);
     InitialConditionParameters::declare_parameters(prm);
     SolidPressureParameters::declare_parameters(prm);
+    FrictionSolver<2>::declare_parameters(prm);
     AdaptiveRefinement<2>::declare_parameters(prm);
     declare_postprocessor_parameters(prm);
   }
@@ -108,6 +109,8 @@ namespace Sable
     prm.leave_subsection();
 
     granular.initialize(run_parameters, boundary_conditions);
+    friction.parse_parameters(prm, run_parameters, boundary_conditions);
+    granular.set_friction(&friction);
     for (const unsigned int id : boundary_conditions.inflow_boundaries())
       inflow_ids += (inflow_ids.empty() ? "" : ", ") + std::to_string(id);
     output.initialize(run_parameters);
@@ -129,6 +132,7 @@ namespace Sable
     fv.reinit(dof_handler, boundary_conditions);
     exchange.reinit(fv, comm);
     qp.reinit(dof_handler, fv);
+    friction.reinit(fv);
     pressure_vector.reinit(fv.owned_dofs, comm);
     state.resize(fv.cells.size());
   }
@@ -375,6 +379,12 @@ namespace Sable
     stats.add("max_solid_speed", vmax);
     stats.add("qp_iterations", qp_result.iterations);
     stats.add("qp_kkt_residual", qp_result.residual);
+    stats.add("friction_iterations",
+              state.step ? granular.last_friction().passes : 0);
+    stats.add("friction_cg_iterations",
+              state.step ? granular.last_friction().linear_iterations : 0);
+    stats.add("friction_stress_ratio",
+              state.step ? granular.last_friction().stress_ratio : 0.);
     stats.add("outflow_volume", state.step ? granular.last_outflow() : 0.);
     stats.add("inflow_volume", state.step ? granular.last_inflow() : 0.);
     stats.add("refinement_volume_drift", drift);
@@ -445,6 +455,7 @@ namespace Sable
           << "  solid-pressure QP: " << qp_solver->describe()
           << (qp_fallback ? ", fallback " + qp_fallback->describe() : "")
           << '\n'
+          << "  friction: " << friction.describe() << '\n'
           << "  Stokes number: no fluid phase in this run (dry grains"
           << (run_parameters.fluid_density > 0 ? ", hydrostatic buoyancy only" :
                                                  "")

@@ -1,12 +1,16 @@
 // Invariant 7: a packed bed at rest under gravity has
 // p_s = phi_max rho_s |g| (H - y). The bed top H lies inside a layer of cells
 // (never on a face), so the free-surface treatment is what converges. The
-// scheme puts p_s = 0 at the centroid of the partly filled surface cell, an
-// error of about rho_s phi_max |g| h |theta - 1/2| for a surface at fraction
-// theta of that cell: first order, but not monotone in h for one fixed H. So
-// each mesh is run for four bed heights spread over the surface cell and the
-// largest error counts. The test asserts an observed order of at least 0.8
-// between successive refinements and a finest error below 5%, on a uniform
+// scheme places p_s = 0 at the surface inside the partly filled cell, at the
+// height its fill gives (ghost fluid), so the loaded cells below carry the
+// exact weight; what remains is the surface cell itself, which bears no load
+// (p_s = 0 where the exact value is up to rho_s phi_max |g| h / 2): one row of
+// cells, second order in the relative L1 error, not monotone in h for one
+// fixed H. So each mesh is run for four bed heights spread over the surface
+// cell and the largest error counts. (Before the ghost-fluid surface, p_s = 0
+// sat at the surface cell's centroid and the order was 1.) The test asserts an
+// observed order of at least 1.2
+// between successive refinements and a finest error below 2%, on a uniform
 // box, an adaptive mesh refined at the surface, a randomly distorted box and
 // a half-filled disc (curved boundary).
 #include <deal.II/base/mpi.h>
@@ -157,16 +161,16 @@ main(int argc, char **argv)
       double order = 1e300;
       for (unsigned int i = 1; i < e.size(); ++i)
         order = std::min(order, std::log2(e[i - 1] / e[i]));
-      const bool pass = order >= 0.8 && e.back() < 0.05;
+      const bool pass = order >= 1.2 && e.back() < 0.02;
       ok              = ok && pass;
       out << "  smallest observed order " << std::setprecision(3) << order
-          << ", at least 0.8 and finest error below 5%: "
+          << ", at least 1.2 and finest error below 2%: "
           << (pass ? "yes" : "no") << '\n';
     }
   if (Utilities::MPI::this_mpi_process(MPI_COMM_WORLD) == 0)
     std::ofstream("output") << out.str();
   AssertThrow(ok,
               ExcMessage("The packed-bed error does not converge at "
-                         "first order:\n" +
+                         "order 1.2:\n" +
                          out.str()));
 }

@@ -47,7 +47,8 @@ namespace Sable
     unsigned int progress_interval = 50;
 
     // Material.
-    double              grain_density = 2500.;
+    double              grain_density  = 2500.;
+    double              grain_diameter = 1e-3;
     double              fluid_density = 0.;
     double              phi_max       = 0.6;
     std::vector<double> gravity;

@@ -6,6 +6,7 @@
 
 #include <sable/core/parameters.h>
 #include <sable/core/state.h>
+#include <sable/granular/friction_solver.h>
 #include <sable/mesh/finite_volume_geometry.h>
 #include <sable/mesh/geometry.h>
 #include <sable/mesh/ghost_exchange.h>
@@ -83,6 +84,23 @@ namespace Sable
             const double                     dt,
             State<dim>                      &state);
 
+    /**
+     * Apply @p friction (not owned; may be null) to the corrected velocities
+     * before the momentum is transported.
+     */
+    void
+    set_friction(FrictionSolver<dim> *friction_)
+    {
+      friction = friction_;
+    }
+
+    /** What the friction step of the last correction did. */
+    const FrictionResult &
+    last_friction() const
+    {
+      return friction_result;
+    }
+
     /** Solid volume that left through open boundaries in the last step, m^3. */
     double
     last_outflow() const
@@ -115,13 +133,32 @@ namespace Sable
      */
     static constexpr double holding_fraction = 1e-6;
 
+    /**
+     * A cell bears load when its p_s exceeds this fraction of the weight of
+     * one packed cell layer, rho_s phi_max |g| h.
+     */
+    static constexpr double load_fraction = 1e-6;
+
+    /**
+     * The centroid-to-pressure distance of each interior face of the last
+     * predictor: the centroid distance, or at a free surface the distance
+     * from the packed centroid to the surface (ghost fluid).
+     */
+    const std::vector<double> &
+    pressure_distances() const
+    {
+      return distance;
+    }
+
   private:
     RunParameters                  run;
     const BoundaryConditions<dim> *bc = nullptr;
     dealii::Tensor<1, dim>         gravity;
+    FrictionSolver<dim>           *friction = nullptr;
+    FrictionResult                 friction_result;
 
     // Per-face data of the current step.
-    std::vector<double> u_pred, flux_pred, weight;
+    std::vector<double> u_pred, flux_pred, weight, distance;
     /** How much of a free surface each face is (0: none, 1: fully). */
     std::vector<double> surface;
     std::vector<double> bu_pred, bflux_pred;

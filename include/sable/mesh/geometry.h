@@ -81,6 +81,10 @@ namespace Sable
     bool
     no_slip(const dealii::types::boundary_id id) const;
 
+    /** The Coulomb coefficient mu_w of wall @p id (0: free slip). */
+    double
+    wall_friction(const dealii::types::boundary_id id) const;
+
     /** The velocity of wall @p id at @p x, in m/s (rotation about an axis). */
     dealii::Tensor<1, dim>
     wall_velocity(const dealii::types::boundary_id id,
@@ -104,6 +108,7 @@ namespace Sable
 
   private:
     std::vector<unsigned int> open_ids, inflow_ids, no_slip_ids, rotating_ids;
+    std::map<unsigned int, double> wall_friction_coefficients;
     double                    angular_velocity = 0;
     dealii::Point<dim>        rotation_center;
   };

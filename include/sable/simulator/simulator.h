@@ -89,6 +89,7 @@ namespace Sable
     unsigned int                           samples = 8;
 
     GranularSolver<dim>                       granular;
+    FrictionSolver<dim>                       friction;
     PressureSystem<dim>                       pressure_system;
     QuadraticProgram<dim>                     qp;
     SolidPressureParameters                   qp_parameters;

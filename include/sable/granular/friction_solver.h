@@ -1,0 +1,140 @@
+#ifndef sable_granular_friction_solver_h
+#define sable_granular_friction_solver_h
+
+#include <deal.II/base/parameter_handler.h>
+#include <deal.II/base/tensor.h>
+#include <deal.II/lac/trilinos_precondition.h>
+#include <deal.II/lac/trilinos_sparse_matrix.h>
+#include <deal.II/lac/trilinos_sparsity_pattern.h>
+#include <deal.II/lac/trilinos_vector.h>
+
+#include <sable/core/parameters.h>
+#include <sable/mesh/finite_volume_geometry.h>
+#include <sable/mesh/geometry.h>
+#include <sable/mesh/ghost_exchange.h>
+#include <sable/rheology/friction_model.h>
+
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace Sable
+{
+  /** What one friction step did, for the statistics. */
+  struct FrictionResult
+  {
+    /** Stick-slip passes (one AMG set-up and dim CG solves each). */
+    unsigned int passes = 0;
+    /** CG iterations summed over the components and the passes. */
+    unsigned int linear_iterations = 0;
+    /**
+     * The largest ratio of the traction of a sticking face to its bound
+     * mu p_s |f| after the last pass (at most 1 when the passes converged).
+     */
+    double stress_ratio = 0;
+  };
+
+  /**
+   * The frictional stress of the granular phase and the wall friction, as an
+   * implicit step on the cell velocities after the pressure correction:
+   *
+   *   rho phi_s V (v - v*) / dt = sum over faces of t_f + wall shear,
+   *
+   * with a Coulomb bound on every face, |t_f| <= mu p_f |f| (p_f the solid
+   * pressure on the face, mu from the friction model at the face's shear
+   * rate |v_b - v_a| / d). A face either sticks, and then carries the
+   * traction of a very viscous material, t_f = mu p_f |f| (v_b - v_a) /
+   * (2 delta d), implicit (one SPD matrix for all components, AMG-CG); or
+   * it slips, and then carries exactly the bound along its slip. The set of
+   * slipping faces is found by an active-set iteration, warm-started from the
+   * last step (a semismooth Newton method for the friction, as step-41 is for
+   * contact). The friction is therefore a bounded multiplier: a pile at rest
+   * holds, at the rate delta of regularisation, and a yielding face never
+   * carries more than mu p. Walls: Coulomb friction mu_w p_s against the
+   * wall velocity, or at a rough (no-slip) wall the bulk friction; both on
+   * the tangential slip only. See doc/theory.md.
+   */
+  template <int dim>
+  class FrictionSolver
+  {
+  public:
+    /** Declare subsection "Friction" and the entries of every model. */
+    static void
+    declare_parameters(dealii::ParameterHandler &prm);
+
+    /** Read "Friction" and the chosen model. */
+    void
+    parse_parameters(dealii::ParameterHandler      &prm,
+                     const RunParameters           &run,
+                     const BoundaryConditions<dim> &bc);
+
+    /** Whether there is any friction (bulk or wall) to apply. */
+    bool
+    active() const
+    {
+      return bulk || wall;
+    }
+
+    /**
+     * Whether no-slip walls are part of the implicit step (with bulk
+     * friction the material next to a rough wall shears internally instead
+     * of being set to the wall velocity).
+     */
+    bool
+    handles_no_slip() const
+    {
+      return bulk;
+    }
+
+    /** One line for the banner. */
+    std::string
+    describe() const;
+
+    /** The sparsity of the current mesh. */
+    void
+    reinit(const FiniteVolumeGeometry<dim> &geometry);
+
+    /**
+     * Apply friction to @p velocity (owned entries valid on entry, ghosts
+     * updated on exit), for the mass rho phi of @p phi and the solid
+     * pressure @p pressure (ghosts valid), over time step @p dt.
+     * @p distance is the pressure distance of every interior face (the
+     * centroid distance, or the distance to a free surface inside a cell).
+     */
+    FrictionResult
+    apply(const FiniteVolumeGeometry<dim>     &geometry,
+          GhostExchange<dim>                  &exchange,
+          const std::vector<double>           &phi,
+          const std::vector<double>           &pressure,
+          const std::vector<double>           &distance,
+          const double                         dt,
+          std::vector<dealii::Tensor<1, dim>> &velocity);
+
+  private:
+    /**
+     * p_s on interior face @p i: interpolated between the centroids, or to
+     * zero at a free surface inside the cell without pressure.
+     */
+    static double
+    face_pressure(const FiniteVolumeGeometry<dim> &geometry,
+                  const unsigned int               i,
+                  const std::vector<double>       &pressure,
+                  const std::vector<double>       &distance);
+
+    RunParameters                        run;
+    const BoundaryConditions<dim>       *bc = nullptr;
+    std::unique_ptr<FrictionModel<dim>>  model;
+    std::string                          model_name;
+    bool                                 bulk = false, wall = false;
+    double                               delta           = 1e-3;
+    unsigned int                         max_passes      = 30;
+    double                               linear_tolerance = 1e-8;
+    dealii::TrilinosWrappers::SparsityPattern sparsity;
+    dealii::TrilinosWrappers::SparseMatrix    matrix;
+    /** Whether each interior and boundary face slipped in the last step
+     * (cleared on a new mesh). */
+    std::vector<char> face_slip, wall_slip;
+  };
+} // namespace Sable
+
+#endif

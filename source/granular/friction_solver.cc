@@ -1,0 +1,396 @@
+#include <deal.II/base/mpi.h>
+#include <deal.II/lac/solver_cg.h>
+#include <deal.II/lac/solver_control.h>
+
+#include <sable/granular/friction_solver.h>
+#include <sable/granular/granular_solver.h>
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+
+namespace Sable
+{
+  using namespace dealii;
+
+  template <int dim>
+  void
+  FrictionSolver<dim>::declare_parameters(ParameterHandler &prm)
+  {
+    prm.enter_subsection("Friction");
+    prm.declare_entry("Model name",
+                      "none",
+                      Patterns::Selection(
+                        PluginRegistry<FrictionModel<dim>>::names()),
+                      "The frictional stress of the granular phase, |tau| = "
+                      "mu p_s:" +
+                        PluginRegistry<FrictionModel<dim>>::descriptions());
+    prm.declare_entry("Regularisation rate",
+                      "0.001",
+                      Patterns::Double(1e-12),
+                      "delta, in 1/s: a face (or wall) that sticks carries "
+                      "its traction t like a viscous material of viscosity "
+                      "mu p_s / (2 delta), so material loaded below its "
+                      "bound creeps at a shear rate of at most 2 delta "
+                      "(t / mu p_s); smaller is closer to Coulomb and "
+                      "stiffer (it is implicit, so dt does not depend on "
+                      "it).");
+    prm.declare_entry("Maximum stick-slip iterations",
+                      "30",
+                      Patterns::Integer(1, 1000),
+                      "At most this many passes per step over the set of "
+                      "faces that slip (one AMG set-up and dim CG solves "
+                      "each); the passes stop when the set no longer changes "
+                      "(usually after one pass; more when a pile starts or "
+                      "stops moving). The statistics carry the count and the "
+                      "largest traction over its bound.");
+    prm.declare_entry("Linear solver tolerance",
+                      "1e-8",
+                      Patterns::Double(1e-16, 1.),
+                      "Relative residual of the CG solves.");
+    PluginRegistry<FrictionModel<dim>>::declare_all(prm);
+    prm.leave_subsection();
+  }
+
+  template <int dim>
+  void
+  FrictionSolver<dim>::parse_parameters(ParameterHandler              &prm,
+                                        const RunParameters           &run_,
+                                        const BoundaryConditions<dim> &bc_)
+  {
+    run = run_;
+    bc  = &bc_;
+    prm.enter_subsection("Friction");
+    model_name       = prm.get("Model name");
+    delta            = prm.get_double("Regularisation rate");
+    max_passes       = prm.get_integer("Maximum stick-slip iterations");
+    linear_tolerance = prm.get_double("Linear solver tolerance");
+    model            = PluginRegistry<FrictionModel<dim>>::create(model_name);
+    prm.enter_subsection(
+      PluginRegistry<FrictionModel<dim>>::subsection_name(model_name));
+    model->parse_parameters(prm);
+    prm.leave_subsection();
+    prm.leave_subsection();
+    bulk = model_name != "none";
+    wall = false;
+    for (const unsigned int id : bc->named_ids())
+      wall = wall || bc->wall_friction(id) > 0;
+  }
+
+  template <int dim>
+  std::string
+  FrictionSolver<dim>::describe() const
+  {
+    std::ostringstream s;
+    s << model->describe();
+    if (active())
+      s << ", implicit, delta = " << delta << " 1/s";
+    return s.str();
+  }
+
+  template <int dim>
+  void
+  FrictionSolver<dim>::reinit(const FiniteVolumeGeometry<dim> &geometry)
+  {
+    if (!active())
+      return;
+    sparsity.reinit(geometry.owned_dofs,
+                    geometry.owned_dofs,
+                    geometry.relevant_dofs,
+                    geometry.communicator);
+    for (const auto &c : geometry.cells)
+      if (c.owned)
+        sparsity.add(c.dof, c.dof);
+    for (const auto &f : geometry.interior_faces)
+      {
+        const auto &a = geometry.cells[f.a], &b = geometry.cells[f.b];
+        if (a.owned)
+          sparsity.add(a.dof, b.dof);
+        if (b.owned)
+          sparsity.add(b.dof, a.dof);
+      }
+    sparsity.compress();
+    matrix.reinit(sparsity);
+    face_slip.clear();
+    wall_slip.clear();
+  }
+
+  template <int dim>
+  double
+  FrictionSolver<dim>::face_pressure(const FiniteVolumeGeometry<dim> &geometry,
+                                     const unsigned int               i,
+                                     const std::vector<double> &pressure,
+                                     const std::vector<double> &distance)
+  {
+    const auto  &f  = geometry.interior_faces[i];
+    const double ha = geometry.cells[f.a].h, hb = geometry.cells[f.b].h;
+    const double pa = pressure[f.a], pb = pressure[f.b];
+    if (std::abs(distance[i] - f.distance) > 1e-12 * f.distance)
+      {
+        // A free surface inside the cell without pressure: interpolate to
+        // p = 0 at the surface, as the pressure correction does.
+        const bool   a_packed = pa >= pb;
+        const double d_packed =
+          f.distance * (a_packed ? ha : hb) / (ha + hb);
+        return std::max(pa, pb) * (distance[i] - d_packed) / distance[i];
+      }
+    return (pa * hb + pb * ha) / (ha + hb);
+  }
+
+  template <int dim>
+  FrictionResult
+  FrictionSolver<dim>::apply(const FiniteVolumeGeometry<dim> &geometry,
+                             GhostExchange<dim>              &exchange,
+                             const std::vector<double>       &phi,
+                             const std::vector<double>       &pressure,
+                             const std::vector<double>       &distance,
+                             const double                     dt,
+                             std::vector<Tensor<1, dim>>     &velocity)
+  {
+    FrictionResult result;
+    if (!active())
+      return result;
+    const auto    &cells   = geometry.cells;
+    const auto     n       = cells.size();
+    const auto     nf      = geometry.interior_faces.size();
+    const auto     nb      = geometry.boundary_faces.size();
+    const double   rho     = run.grain_density;
+    const double   holding = GranularSolver<dim>::holding_fraction * run.phi_max;
+    const double   empty   = GranularSolver<dim>::empty_fraction * run.phi_max;
+    const MPI_Comm comm    = geometry.communicator;
+
+    // Which faces slip is the warm start of the next step while the mesh
+    // stays.
+    if (face_slip.size() != nf || wall_slip.size() != nb)
+      {
+        face_slip.assign(nf, 0);
+        wall_slip.assign(nb, 0);
+      }
+
+    // The bound |t| <= mu p_f |f| of every face and wall, the stiff
+    // coefficient of a sticking face (the regularisation: a sticking face
+    // creeps at a rate below 2 delta), and the slip direction of a slipping
+    // one. An interior face relates its traction to the rate
+    // r = |v_b - v_a| / d (twice |D'| in simple shear); a wall to the slip
+    // rate |v - v_w|_t / d.
+    std::vector<double>         bound(nf, 0.), wall_bound(nb, 0.);
+    std::vector<Tensor<1, dim>> direction(nf), wall_direction(nb);
+    for (unsigned int i = 0; i < nf && bulk; ++i)
+      {
+        const auto  &f  = geometry.interior_faces[i];
+        const double pf = face_pressure(geometry, i, pressure, distance);
+        if (pf <= 0)
+          continue;
+        const Tensor<1, dim> jump = velocity[f.b] - velocity[f.a];
+        const double         r    = jump.norm() / f.distance;
+        bound[i] =
+          model->coefficient(r, pf, rho, run.grain_diameter) * pf * f.area;
+        direction[i] = r > 0 ? jump / jump.norm() : Tensor<1, dim>();
+      }
+    auto wall_slip_velocity = [&](const unsigned int j) {
+      const auto          &f   = geometry.boundary_faces[j];
+      const Tensor<1, dim> rel = velocity[f.a] - bc->wall_velocity(f.id, f.center);
+      return Tensor<1, dim>(rel - (rel * f.normal) * f.normal);
+    };
+    // The wall pressure: p_s extrapolated from the centroid with the
+    // normal balance of a wall (no normal acceleration there),
+    // dp/dn = rho_s phi_s g.n.
+    Tensor<1, dim> gravity;
+    for (unsigned int d = 0; d < dim; ++d)
+      gravity[d] = (1. - run.fluid_density / rho) * run.gravity[d];
+    for (unsigned int j = 0; j < nb; ++j)
+      {
+        const auto &f = geometry.boundary_faces[j];
+        if (f.kind != BoundaryKind::wall || phi[f.a] <= holding ||
+            pressure[f.a] <= 0)
+          continue;
+        const double p_wall =
+          std::max(0.,
+                   pressure[f.a] + rho * phi[f.a] * f.distance *
+                                     (gravity * f.direction));
+        const Tensor<1, dim> slip = wall_slip_velocity(j);
+        // A Coulomb wall with mu_w, or a rough (no-slip) wall where the
+        // material next to it shears with the bulk friction.
+        double mu = 0;
+        if (bc->no_slip(f.id))
+          {
+            if (!bulk)
+              continue;
+            mu = model->coefficient(slip.norm() / f.distance,
+                                    p_wall,
+                                    rho,
+                                    run.grain_diameter);
+          }
+        else
+          mu = bc->wall_friction(f.id);
+        wall_bound[j] = mu * p_wall * f.area;
+        wall_direction[j] =
+          slip.norm() > 0 ? slip / slip.norm() : Tensor<1, dim>();
+      }
+    // Stiff coefficients: traction = c (relative velocity), c = bound /
+    // (2 delta d).
+    auto stiff = [&](const double b, const double d) {
+      return b / (2 * delta * d);
+    };
+
+    TrilinosWrappers::MPI::Vector x(geometry.owned_dofs, comm), rhs[dim];
+    for (unsigned int d = 0; d < dim; ++d)
+      rhs[d].reinit(geometry.owned_dofs, comm);
+    const std::vector<Tensor<1, dim>> v_star(velocity);
+
+    for (unsigned int pass = 0; pass < max_passes; ++pass)
+      {
+        ++result.passes;
+        matrix = 0;
+        std::vector<double>         diag(n, 0.);
+        std::vector<Tensor<1, dim>> force(n);
+        for (unsigned int c = 0; c < n; ++c)
+          if (cells[c].owned)
+            {
+              diag[c]  = rho * std::max(phi[c], empty) * cells[c].volume / dt;
+              force[c] = diag[c] * v_star[c];
+            }
+        for (unsigned int i = 0; i < nf; ++i)
+          {
+            if (bound[i] <= 0)
+              continue;
+            const auto &f = geometry.interior_faces[i];
+            if (face_slip[i])
+              {
+                // Slipping: the traction is the bound, along the slip.
+                force[f.a] += bound[i] * direction[i];
+                force[f.b] -= bound[i] * direction[i];
+                continue;
+              }
+            const double T = stiff(bound[i], f.distance);
+            diag[f.a] += T;
+            diag[f.b] += T;
+            if (cells[f.a].owned)
+              matrix.add(cells[f.a].dof, cells[f.b].dof, -T);
+            if (cells[f.b].owned)
+              matrix.add(cells[f.b].dof, cells[f.a].dof, -T);
+          }
+        // Walls act on the tangential slip only: implicit in the whole
+        // relative velocity with the normal part put back (the projection
+        // owns the normal velocity).
+        for (unsigned int j = 0; j < nb; ++j)
+          {
+            if (wall_bound[j] <= 0)
+              continue;
+            const auto &f = geometry.boundary_faces[j];
+            if (wall_slip[j])
+              {
+                force[f.a] -= wall_bound[j] * wall_direction[j];
+                continue;
+              }
+            const double         k   = stiff(wall_bound[j], f.distance);
+            const Tensor<1, dim> vw  = bc->wall_velocity(f.id, f.center);
+            const Tensor<1, dim> rel = velocity[f.a] - vw;
+            diag[f.a] += k;
+            force[f.a] += k * (vw + (rel * f.normal) * f.normal);
+          }
+        for (unsigned int c = 0; c < n; ++c)
+          if (cells[c].owned)
+            {
+              matrix.add(cells[c].dof, cells[c].dof, diag[c]);
+              for (unsigned int d = 0; d < dim; ++d)
+                rhs[d][cells[c].dof] = force[c][d];
+            }
+        matrix.compress(VectorOperation::add);
+        for (unsigned int d = 0; d < dim; ++d)
+          rhs[d].compress(VectorOperation::insert);
+
+        TrilinosWrappers::PreconditionAMG                 amg;
+        TrilinosWrappers::PreconditionAMG::AdditionalData data;
+        data.elliptic = true;
+        amg.initialize(matrix, data);
+
+        for (unsigned int d = 0; d < dim; ++d)
+          {
+            for (unsigned int c = 0; c < n; ++c)
+              if (cells[c].owned)
+                x[cells[c].dof] = velocity[c][d];
+            x.compress(VectorOperation::insert);
+            SolverControl control(1000,
+                                  std::max(linear_tolerance * rhs[d].l2_norm(),
+                                           1e-300));
+            SolverCG<TrilinosWrappers::MPI::Vector> cg(control);
+            try
+              {
+                cg.solve(matrix, x, rhs[d], amg);
+              }
+            catch (const SolverControl::NoConvergence &e)
+              {
+                AssertThrow(false,
+                            ExcMessage(
+                              "The friction solve did not converge: CG "
+                              "residual " +
+                              std::to_string(e.last_residual) + " after " +
+                              std::to_string(e.last_step) +
+                              " iterations. The run stops."));
+              }
+            result.linear_iterations += control.last_step();
+            for (unsigned int c = 0; c < n; ++c)
+              if (cells[c].owned)
+                velocity[c][d] = x[cells[c].dof];
+          }
+        exchange.update(velocity);
+
+        // The new sets: a sticking face whose traction exceeds the bound
+        // slips; a slipping face whose relative velocity turned against its
+        // slip direction sticks (it would stop within the step).
+        unsigned int changed = 0;
+        double       ratio   = 0;
+        for (unsigned int i = 0; i < nf; ++i)
+          {
+            if (bound[i] <= 0)
+              continue;
+            const auto          &f    = geometry.interior_faces[i];
+            const Tensor<1, dim> jump = velocity[f.b] - velocity[f.a];
+            bool                 slip = face_slip[i];
+            if (!slip)
+              {
+                const double t = stiff(bound[i], f.distance) * jump.norm();
+                ratio          = std::max(ratio, t / bound[i]);
+                slip           = t > bound[i];
+              }
+            else
+              slip = jump * direction[i] > 0;
+            if (slip)
+              direction[i] = jump / jump.norm();
+            changed += (slip != static_cast<bool>(face_slip[i])) &&
+                       (cells[f.a].owned || cells[f.b].owned);
+            face_slip[i] = slip;
+          }
+        for (unsigned int j = 0; j < nb; ++j)
+          {
+            if (wall_bound[j] <= 0)
+              continue;
+            const auto          &f    = geometry.boundary_faces[j];
+            const Tensor<1, dim> s    = wall_slip_velocity(j);
+            bool                 slip = wall_slip[j];
+            if (!slip)
+              {
+                const double t = stiff(wall_bound[j], f.distance) * s.norm();
+                ratio          = std::max(ratio, t / wall_bound[j]);
+                slip           = t > wall_bound[j];
+              }
+            else
+              slip = s * wall_direction[j] > 0;
+            if (slip)
+              wall_direction[j] = s / s.norm();
+            changed += slip != static_cast<bool>(wall_slip[j]);
+            wall_slip[j] = slip;
+          }
+        result.stress_ratio = Utilities::MPI::max(ratio, comm);
+        if (Utilities::MPI::sum(changed, comm) == 0)
+          break;
+      }
+    result.linear_iterations =
+      Utilities::MPI::max(result.linear_iterations, comm);
+    return result;
+  }
+
+  template class FrictionSolver<2>;
+  template class FrictionSolver<3>;
+} // namespace Sable

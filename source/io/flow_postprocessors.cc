@@ -1,0 +1,320 @@
+#include <deal.II/base/mpi.h>
+
+#include <sable/core/parameters.h>
+#include <sable/granular/granular_solver.h>
+#include <sable/io/postprocessor.h>
+
+#include <cmath>
+#include <iomanip>
+#include <sstream>
+
+namespace Sable
+{
+  using namespace dealii;
+
+  namespace
+  {
+    std::string
+    six(const double x)
+    {
+      std::ostringstream s;
+      s << std::setprecision(6) << x;
+      return s.str();
+    }
+
+    const char *axis_name[3] = {"x", "y", "z"};
+
+    /** The unit vector "up" (against gravity) of a run. */
+    template <int dim>
+    Tensor<1, dim>
+    up_direction(const RunParameters &run)
+    {
+      Tensor<1, dim> g;
+      for (unsigned int d = 0; d < dim; ++d)
+        g[d] = run.gravity[d];
+      return -g / g.norm();
+    }
+  } // namespace
+
+  /**
+   * The grains inside a box: their volume, their mass-weighted mean velocity
+   * and mean solid pressure (columns region_volume, region_velocity_x, ...,
+   * region_speed, region_pressure). Used to tell a flowing layer from one at
+   * rest away from its ends, and to measure a discharge rate.
+   */
+  template <int dim>
+  class RegionAverage : public Postprocessor<dim>
+  {
+  public:
+    /** Declare the entries of subsection "Region average". */
+    static void
+    declare_parameters(ParameterHandler &prm)
+    {
+      prm.declare_entry("Lower corner",
+                        "0,0,0",
+                        Patterns::Anything(),
+                        "Lower corner of the box, in m (dim components).");
+      prm.declare_entry("Upper corner",
+                        "1,1,1",
+                        Patterns::Anything(),
+                        "Upper corner of the box, in m (dim components).");
+    }
+
+    void
+    parse_parameters(ParameterHandler &prm) override
+    {
+      lower = parse_point<dim>(prm.get("Lower corner"),
+                               "Postprocess/Region average/Lower corner");
+      upper = parse_point<dim>(prm.get("Upper corner"),
+                               "Postprocess/Region average/Upper corner");
+    }
+
+    void
+    execute(const StepContext<dim> &ctx, Statistics &statistics) override
+    {
+      const auto    &cells = ctx.geometry.cells;
+      double         volume = 0, pressure = 0, cell_volume = 0;
+      Tensor<1, dim> momentum;
+      for (unsigned int c = 0; c < cells.size(); ++c)
+        {
+          if (!cells[c].owned)
+            continue;
+          bool inside = true;
+          for (unsigned int d = 0; d < dim; ++d)
+            inside = inside && cells[c].centroid[d] >= lower[d] &&
+                     cells[c].centroid[d] <= upper[d];
+          if (!inside)
+            continue;
+          const double m = ctx.state.phi[c] * cells[c].volume;
+          volume += m;
+          momentum += m * ctx.state.velocity[c];
+          pressure += cells[c].volume * ctx.state.pressure[c];
+          cell_volume += cells[c].volume;
+        }
+      const MPI_Comm comm = ctx.geometry.communicator;
+      volume              = Utilities::MPI::sum(volume, comm);
+      cell_volume         = Utilities::MPI::sum(cell_volume, comm);
+      pressure            = Utilities::MPI::sum(pressure, comm);
+      momentum            = Utilities::MPI::sum(momentum, comm);
+      const Tensor<1, dim> v =
+        volume > 0 ? Tensor<1, dim>(momentum / volume) : Tensor<1, dim>();
+      statistics.add("region_volume", volume);
+      for (unsigned int d = 0; d < dim; ++d)
+        statistics.add(std::string("region_velocity_") + axis_name[d], v[d]);
+      statistics.add("region_speed", v.norm());
+      statistics.add("region_pressure",
+                     cell_volume > 0 ? pressure / cell_volume : 0.);
+      last_speed = v.norm();
+    }
+
+    void
+    summary(std::ostream &out) const override
+    {
+      out << "region average: final mean speed " << six(last_speed)
+          << " m/s\n";
+    }
+
+  private:
+    Point<dim> lower, upper;
+    double     last_speed = 0;
+  };
+
+  /**
+   * The shape of a pile: the front (the largest coordinate along an axis of
+   * a cell holding more than a threshold of phi_max), the height (the
+   * largest height along -g of such a cell, measured to the top of the
+   * cell's centroid layer), the kinetic energy and the largest speed
+   * (columns front_position, pile_height, kinetic_energy). For the column
+   * collapse.
+   */
+  template <int dim>
+  class PileShape : public Postprocessor<dim>
+  {
+  public:
+    /** Declare the entries of subsection "Pile shape". */
+    static void
+    declare_parameters(ParameterHandler &prm)
+    {
+      prm.declare_entry("Threshold",
+                        "0.5",
+                        Patterns::Double(0., 1.),
+                        "A cell belongs to the pile when phi_s exceeds this "
+                        "fraction of phi_max.");
+      prm.declare_entry("Front axis",
+                        "0",
+                        Patterns::Integer(0, 2),
+                        "The axis along which the front advances.");
+    }
+
+    void
+    parse_parameters(ParameterHandler &prm) override
+    {
+      threshold = prm.get_double("Threshold");
+      axis      = prm.get_integer("Front axis");
+      AssertThrow(axis < dim,
+                  ExcMessage("Postprocess/Pile shape/Front axis must be "
+                             "below the dimension."));
+    }
+
+    void
+    execute(const StepContext<dim> &ctx, Statistics &statistics) override
+    {
+      const auto          &cells = ctx.geometry.cells;
+      const Tensor<1, dim> up    = up_direction<dim>(ctx.run);
+      double               front = -1e300, height = -1e300, energy = 0;
+      for (unsigned int c = 0; c < cells.size(); ++c)
+        {
+          if (!cells[c].owned)
+            continue;
+          const double phi = ctx.state.phi[c];
+          energy += 0.5 * ctx.run.grain_density * phi * cells[c].volume *
+                    ctx.state.velocity[c].norm_square();
+          if (phi <= threshold * ctx.run.phi_max)
+            continue;
+          // The material edge inside the cell, by the fill of the cell:
+          // a cell half full along the axis puts the edge at its centroid.
+          const double fill = phi / ctx.run.phi_max;
+          const double h    = std::pow(cells[c].volume, 1. / dim);
+          front  = std::max(front, cells[c].centroid[axis] + (fill - 0.5) * h);
+          height = std::max(height,
+                            up * Tensor<1, dim>(cells[c].centroid) +
+                              (fill - 0.5) * h);
+        }
+      const MPI_Comm comm = ctx.geometry.communicator;
+      front               = Utilities::MPI::max(front, comm);
+      height              = Utilities::MPI::max(height, comm);
+      energy              = Utilities::MPI::sum(energy, comm);
+      statistics.add("front_position", front);
+      statistics.add("pile_height", height);
+      statistics.add("kinetic_energy", energy);
+      last_front  = front;
+      last_height = height;
+    }
+
+    void
+    summary(std::ostream &out) const override
+    {
+      out << "pile shape: front " << six(last_front) << " m, height "
+          << six(last_height) << " m\n";
+    }
+
+  private:
+    double       threshold = 0.5;
+    unsigned int axis      = 0;
+    double       last_front = 0, last_height = 0;
+  };
+
+  /**
+   * The angle of the free surface of a pile in a drum: a straight line (total
+   * least squares) through the centroids of the surface cells (phi_s between
+   * 25% and 75% of phi_max) within a radius of a centre, in the plane
+   * (x, y). Column surface_angle, in degrees from the horizontal (positive
+   * when the surface rises towards -x, as it does for a drum turning
+   * counter-clockwise), and surface_flatness, the rms distance of those
+   * centroids from the line over the radius.
+   */
+  template <int dim>
+  class SurfaceAngle : public Postprocessor<dim>
+  {
+  public:
+    /** Declare the entries of subsection "Surface angle". */
+    static void
+    declare_parameters(ParameterHandler &prm)
+    {
+      prm.declare_entry("Center",
+                        "0,0",
+                        Patterns::Anything(),
+                        "The centre of the measuring window (x,y), in m.");
+      prm.declare_entry("Radius",
+                        "0.05",
+                        Patterns::Double(0.),
+                        "Only surface cells closer than this to the centre "
+                        "(in the plane) count, in m.");
+    }
+
+    void
+    parse_parameters(ParameterHandler &prm) override
+    {
+      const auto c = parse_doubles(prm.get("Center"),
+                                   2,
+                                   "Postprocess/Surface angle/Center");
+      center[0]    = c[0];
+      center[1]    = c[1];
+      radius       = prm.get_double("Radius");
+    }
+
+    void
+    execute(const StepContext<dim> &ctx, Statistics &statistics) override
+    {
+      const auto &cells = ctx.geometry.cells;
+      // Sums for the weighted centroid and the covariance in (x, y).
+      double s[6] = {0, 0, 0, 0, 0, 0};
+      for (unsigned int c = 0; c < cells.size(); ++c)
+        {
+          if (!cells[c].owned)
+            continue;
+          const double fill = ctx.state.phi[c] / ctx.run.phi_max;
+          if (fill < 0.25 || fill > 0.75)
+            continue;
+          const double x = cells[c].centroid[0] - center[0];
+          const double y = cells[c].centroid[1] - center[1];
+          if (x * x + y * y > radius * radius)
+            continue;
+          const double w = cells[c].volume;
+          s[0] += w;
+          s[1] += w * x;
+          s[2] += w * y;
+          s[3] += w * x * x;
+          s[4] += w * x * y;
+          s[5] += w * y * y;
+        }
+      Utilities::MPI::sum(ArrayView<const double>(s, 6),
+                          ctx.geometry.communicator,
+                          ArrayView<double>(s, 6));
+      double angle = 0, flatness = 0;
+      if (s[0] > 0)
+        {
+          const double mx = s[1] / s[0], my = s[2] / s[0];
+          const double cxx = s[3] / s[0] - mx * mx;
+          const double cxy = s[4] / s[0] - mx * my;
+          const double cyy = s[5] / s[0] - my * my;
+          // The principal direction of the covariance is the line.
+          const double theta = 0.5 * std::atan2(2 * cxy, cxx - cyy);
+          angle              = -theta * 180 / M_PI;
+          // The smaller eigenvalue is the mean squared distance.
+          const double l =
+            0.5 * (cxx + cyy) -
+            std::sqrt(0.25 * (cxx - cyy) * (cxx - cyy) + cxy * cxy);
+          flatness = std::sqrt(std::max(l, 0.)) / radius;
+        }
+      statistics.add("surface_angle", angle);
+      statistics.add("surface_flatness", flatness);
+      last_angle = angle;
+    }
+
+    void
+    summary(std::ostream &out) const override
+    {
+      out << "surface angle: " << six(last_angle) << " degrees\n";
+    }
+
+  private:
+    Point<2> center;
+    double   radius     = 0.05;
+    double   last_angle = 0;
+  };
+} // namespace Sable
+
+SABLE_REGISTER_PLUGIN(Sable::Postprocessor,
+                      Sable::RegionAverage,
+                      "region average",
+                      "volume, mean velocity and mean p_s of the grains in "
+                      "a box")
+SABLE_REGISTER_PLUGIN(Sable::Postprocessor,
+                      Sable::PileShape,
+                      "pile shape",
+                      "front position, height and kinetic energy of a pile")
+SABLE_REGISTER_PLUGIN(Sable::Postprocessor,
+                      Sable::SurfaceAngle,
+                      "surface angle",
+                      "angle and flatness of the free surface in a drum")
