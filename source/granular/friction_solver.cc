@@ -113,6 +113,8 @@ namespace Sable
     matrix.reinit(sparsity);
     face_slip.clear();
     wall_slip.clear();
+    face_rate.clear();
+    wall_rate.clear();
   }
 
   template <int dim>
@@ -165,16 +167,15 @@ namespace Sable
       {
         face_slip.assign(nf, 0);
         wall_slip.assign(nb, 0);
+        face_rate.assign(nf, 0.);
+        wall_rate.assign(nb, 0.);
       }
 
-    // The bound |t| <= mu p_f |f| of every face and wall, the stiff
-    // coefficient of a sticking face (the regularisation: a sticking face
-    // creeps at a rate below 2 delta), and the slip direction of a slipping
-    // one. An interior face relates its traction to the rate
+    // The bound |t| <= mu p_f |f| of every face and wall. An interior face
+    // relates its traction to the rate
     // r = |v_b - v_a| / d (twice |D'| in simple shear); a wall to the slip
     // rate |v - v_w|_t / d.
     std::vector<double>         bound(nf, 0.), wall_bound(nb, 0.);
-    std::vector<Tensor<1, dim>> direction(nf), wall_direction(nb);
     for (unsigned int i = 0; i < nf && bulk; ++i)
       {
         const auto  &f  = geometry.interior_faces[i];
@@ -185,7 +186,6 @@ namespace Sable
         const double         r    = jump.norm() / f.distance;
         bound[i] =
           model->coefficient(r, pf, rho, run.grain_diameter) * pf * f.area;
-        direction[i] = r > 0 ? jump / jump.norm() : Tensor<1, dim>();
       }
     auto wall_slip_velocity = [&](const unsigned int j) {
       const auto          &f   = geometry.boundary_faces[j];
@@ -224,13 +224,17 @@ namespace Sable
         else
           mu = bc->wall_friction(f.id);
         wall_bound[j] = mu * p_wall * f.area;
-        wall_direction[j] =
-          slip.norm() > 0 ? slip / slip.norm() : Tensor<1, dim>();
       }
-    // Stiff coefficients: traction = c (relative velocity), c = bound /
-    // (2 delta d).
-    auto stiff = [&](const double b, const double d) {
-      return b / (2 * delta * d);
+    // The implicit coefficient c of a face, traction = c (relative
+    // velocity): sticking, c = bound / (2 delta d), stiff, so the face creeps
+    // at a rate below 2 delta; slipping, c = bound / |relative velocity of
+    // the last pass|, so that the traction is the bound at that slip and,
+    // being implicit, can slow the slip but never reverse it.
+    auto coefficient = [&](const double b,
+                           const double d,
+                           const bool   slip,
+                           const double rate) {
+      return b / (d * (slip ? std::max(rate, 2 * delta) : 2 * delta));
     };
 
     TrilinosWrappers::MPI::Vector x(geometry.owned_dofs, comm), rhs[dim];
@@ -254,15 +258,9 @@ namespace Sable
           {
             if (bound[i] <= 0)
               continue;
-            const auto &f = geometry.interior_faces[i];
-            if (face_slip[i])
-              {
-                // Slipping: the traction is the bound, along the slip.
-                force[f.a] += bound[i] * direction[i];
-                force[f.b] -= bound[i] * direction[i];
-                continue;
-              }
-            const double T = stiff(bound[i], f.distance);
+            const auto  &f = geometry.interior_faces[i];
+            const double T = coefficient(bound[i], f.distance, face_slip[i],
+                                         face_rate[i]);
             diag[f.a] += T;
             diag[f.b] += T;
             if (cells[f.a].owned)
@@ -277,13 +275,9 @@ namespace Sable
           {
             if (wall_bound[j] <= 0)
               continue;
-            const auto &f = geometry.boundary_faces[j];
-            if (wall_slip[j])
-              {
-                force[f.a] -= wall_bound[j] * wall_direction[j];
-                continue;
-              }
-            const double         k   = stiff(wall_bound[j], f.distance);
+            const auto          &f = geometry.boundary_faces[j];
+            const double         k = coefficient(wall_bound[j], f.distance,
+                                         wall_slip[j], wall_rate[j]);
             const Tensor<1, dim> vw  = bc->wall_velocity(f.id, f.center);
             const Tensor<1, dim> rel = velocity[f.a] - vw;
             diag[f.a] += k;
@@ -337,53 +331,52 @@ namespace Sable
         exchange.update(velocity);
 
         // The new sets: a sticking face whose traction exceeds the bound
-        // slips; a slipping face whose relative velocity turned against its
-        // slip direction sticks (it would stop within the step).
+        // slips; a slipping face whose slip rate fell below 2 delta sticks
+        // (its stiff traction is then within the bound). The passes end when
+        // the sets stay and the slip rates have settled.
         unsigned int changed = 0;
-        double       ratio   = 0;
+        double       ratio = 0, rate_change = 0;
+        auto         update = [&](const double  b,
+                          const double  d,
+                          const double  r,
+                          char         &slip,
+                          double       &rate,
+                          const bool    counts) {
+          const double t = coefficient(b, d, slip, rate) * d * r;
+          ratio          = std::max(ratio, t / b);
+          const bool now = slip ? r > 2 * delta : t > b;
+          if (slip && now)
+            rate_change =
+              std::max(rate_change, std::abs(r - rate) / std::max(r, 2 * delta));
+          changed += counts && now != static_cast<bool>(slip);
+          slip = now;
+          rate = r;
+        };
         for (unsigned int i = 0; i < nf; ++i)
-          {
-            if (bound[i] <= 0)
-              continue;
-            const auto          &f    = geometry.interior_faces[i];
-            const Tensor<1, dim> jump = velocity[f.b] - velocity[f.a];
-            bool                 slip = face_slip[i];
-            if (!slip)
-              {
-                const double t = stiff(bound[i], f.distance) * jump.norm();
-                ratio          = std::max(ratio, t / bound[i]);
-                slip           = t > bound[i];
-              }
-            else
-              slip = jump * direction[i] > 0;
-            if (slip)
-              direction[i] = jump / jump.norm();
-            changed += (slip != static_cast<bool>(face_slip[i])) &&
-                       (cells[f.a].owned || cells[f.b].owned);
-            face_slip[i] = slip;
-          }
+          if (bound[i] > 0)
+            {
+              const auto &f = geometry.interior_faces[i];
+              update(bound[i],
+                     f.distance,
+                     (velocity[f.b] - velocity[f.a]).norm() / f.distance,
+                     face_slip[i],
+                     face_rate[i],
+                     cells[f.a].owned || cells[f.b].owned);
+            }
         for (unsigned int j = 0; j < nb; ++j)
-          {
-            if (wall_bound[j] <= 0)
-              continue;
-            const auto          &f    = geometry.boundary_faces[j];
-            const Tensor<1, dim> s    = wall_slip_velocity(j);
-            bool                 slip = wall_slip[j];
-            if (!slip)
-              {
-                const double t = stiff(wall_bound[j], f.distance) * s.norm();
-                ratio          = std::max(ratio, t / wall_bound[j]);
-                slip           = t > wall_bound[j];
-              }
-            else
-              slip = s * wall_direction[j] > 0;
-            if (slip)
-              wall_direction[j] = s / s.norm();
-            changed += slip != static_cast<bool>(wall_slip[j]);
-            wall_slip[j] = slip;
-          }
+          if (wall_bound[j] > 0)
+            {
+              const auto &f = geometry.boundary_faces[j];
+              update(wall_bound[j],
+                     f.distance,
+                     wall_slip_velocity(j).norm() / f.distance,
+                     wall_slip[j],
+                     wall_rate[j],
+                     true);
+            }
         result.stress_ratio = Utilities::MPI::max(ratio, comm);
-        if (Utilities::MPI::sum(changed, comm) == 0)
+        if (Utilities::MPI::sum(changed, comm) == 0 &&
+            Utilities::MPI::max(rate_change, comm) <= 1e-3)
           break;
       }
     result.linear_iterations =

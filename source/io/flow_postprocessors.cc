@@ -58,6 +58,34 @@ namespace Sable
                         "1,1,1",
                         Patterns::Anything(),
                         "Upper corner of the box, in m (dim components).");
+      prm.declare_entry("Maximum mean speed",
+                        "-1",
+                        Patterns::Double(),
+                        "If not negative, stop the run (non-zero exit) when "
+                        "the mean speed in the box exceeds this, in m/s: a "
+                        "check that a pile stays at rest.");
+      prm.declare_entry("Check from time",
+                        "0",
+                        Patterns::Double(0.),
+                        "The speed bound applies from this time on, in s "
+                        "(the first steps start from an unloaded state).");
+      prm.declare_entry("Expected acceleration",
+                        "",
+                        Patterns::Anything(),
+                        "If set (dim components, m/s^2), the mean velocity's "
+                        "rate of change between the two times of the "
+                        "acceleration window is compared with it at the "
+                        "end, relative to its norm.");
+      prm.declare_entry("Acceleration window",
+                        "0.1,0.2",
+                        Patterns::Anything(),
+                        "Start and end time of the acceleration measurement, "
+                        "in s.");
+      prm.declare_entry("Acceleration tolerance",
+                        "0.02",
+                        Patterns::Double(0.),
+                        "Allowed relative deviation from the expected "
+                        "acceleration.");
     }
 
     void
@@ -67,6 +95,26 @@ namespace Sable
                                "Postprocess/Region average/Lower corner");
       upper = parse_point<dim>(prm.get("Upper corner"),
                                "Postprocess/Region average/Upper corner");
+      max_speed  = prm.get_double("Maximum mean speed");
+      check_from = prm.get_double("Check from time");
+      check_acceleration =
+        !Utilities::trim(prm.get("Expected acceleration")).empty();
+      if (check_acceleration)
+        {
+          const auto a =
+            parse_doubles(prm.get("Expected acceleration"),
+                          dim,
+                          "Postprocess/Region average/Expected acceleration");
+          for (unsigned int d = 0; d < dim; ++d)
+            expected[d] = a[d];
+        }
+      const auto w = parse_doubles(prm.get("Acceleration window"),
+                                   2,
+                                   "Postprocess/Region average/Acceleration "
+                                   "window");
+      window_start = w[0];
+      window_end   = w[1];
+      tolerance    = prm.get_double("Acceleration tolerance");
     }
 
     void
@@ -104,19 +152,69 @@ namespace Sable
       statistics.add("region_speed", v.norm());
       statistics.add("region_pressure",
                      cell_volume > 0 ? pressure / cell_volume : 0.);
-      last_speed = v.norm();
+      last_speed    = v.norm();
+      if (ctx.state.time >= check_from)
+        largest_speed = std::max(largest_speed, last_speed);
+      AssertThrow(max_speed < 0 || ctx.state.time < check_from ||
+                    last_speed <= max_speed,
+                  ExcMessage("Region average: the mean speed " +
+                             six(last_speed) + " m/s at t = " +
+                             six(ctx.state.time) +
+                             " s exceeds the bound Maximum mean speed = " +
+                             six(max_speed) + " m/s."));
+      // The velocity at the first step at or after each end of the window.
+      if (!have_start && ctx.state.time >= window_start)
+        {
+          v_start    = v;
+          t_start    = ctx.state.time;
+          have_start = true;
+        }
+      if (!have_end && ctx.state.time >= window_end)
+        {
+          const Tensor<1, dim> a = (v - v_start) / (ctx.state.time - t_start);
+          measured               = a;
+          have_end               = true;
+          if (check_acceleration)
+            {
+              const double error = (a - expected).norm() / expected.norm();
+              acceleration_ok    = error <= tolerance;
+              AssertThrow(acceleration_ok,
+                          ExcMessage("Region average: the mean acceleration " +
+                                     six(a.norm()) + " m/s^2 differs from "
+                                     "the expected " +
+                                     six(expected.norm()) + " m/s^2 by " +
+                                     six(100 * error) + "%, more than " +
+                                     six(100 * tolerance) + "%."));
+            }
+        }
     }
 
     void
     summary(std::ostream &out) const override
     {
       out << "region average: final mean speed " << six(last_speed)
-          << " m/s\n";
+          << " m/s, largest from t = " << six(check_from) << " s "
+          << six(largest_speed) << " m/s\n";
+      if (max_speed >= 0)
+        out << "region average: mean speed <= " << six(max_speed)
+            << " m/s: " << (largest_speed <= max_speed ? "yes" : "no")
+            << '\n';
+      if (check_acceleration && have_end)
+        out << "region average: acceleration " << six(measured.norm())
+            << " m/s^2, expected " << six(expected.norm()) << " within "
+            << six(100 * tolerance)
+            << "%: " << (acceleration_ok ? "yes" : "no") << '\n';
     }
 
   private:
-    Point<dim> lower, upper;
-    double     last_speed = 0;
+    Point<dim>     lower, upper;
+    double         last_speed = 0, largest_speed = 0, max_speed = -1;
+    double         check_from = 0;
+    bool           check_acceleration = false, acceleration_ok = false;
+    Tensor<1, dim> expected, v_start, measured;
+    double         window_start = 0.1, window_end = 0.2, t_start = 0;
+    double         tolerance  = 0.02;
+    bool           have_start = false, have_end = false;
   };
 
   /**

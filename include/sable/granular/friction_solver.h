@@ -134,6 +134,8 @@ namespace Sable
     /** Whether each interior and boundary face slipped in the last step
      * (cleared on a new mesh). */
     std::vector<char> face_slip, wall_slip;
+    /** The shear (slip) rate of every face in the last pass, in 1/s. */
+    std::vector<double> face_rate, wall_rate;
   };
 } // namespace Sable
 
