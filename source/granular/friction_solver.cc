@@ -41,9 +41,17 @@ namespace Sable
                       "At most this many passes per step over the set of "
                       "faces that slip (one AMG set-up and dim CG solves "
                       "each); the passes stop when the set no longer changes "
-                      "(usually after one pass; more when a pile starts or "
-                      "stops moving). The statistics carry the count and the "
-                      "largest traction over its bound.");
+                      "(usually after one pass at rest, a few when a pile "
+                      "starts or stops). Where it flows, the slip rates "
+                      "converge slowly; what is left carries over to the "
+                      "next step (a lagged viscosity). The statistics carry "
+                      "the count and the largest traction over its bound.");
+    prm.declare_entry("Slip rate tolerance",
+                      "0.001",
+                      Patterns::Double(0.),
+                      "The passes also wait until no slipping face changes "
+                      "its slip rate by more than this fraction between "
+                      "passes.");
     prm.declare_entry("Linear solver tolerance",
                       "1e-8",
                       Patterns::Double(1e-16, 1.),
@@ -64,6 +72,7 @@ namespace Sable
     model_name       = prm.get("Model name");
     delta            = prm.get_double("Regularisation rate");
     max_passes       = prm.get_integer("Maximum stick-slip iterations");
+    slip_tolerance   = prm.get_double("Slip rate tolerance");
     linear_tolerance = prm.get_double("Linear solver tolerance");
     model            = PluginRegistry<FrictionModel<dim>>::create(model_name);
     prm.enter_subsection(
@@ -376,7 +385,7 @@ namespace Sable
             }
         result.stress_ratio = Utilities::MPI::max(ratio, comm);
         if (Utilities::MPI::sum(changed, comm) == 0 &&
-            Utilities::MPI::max(rate_change, comm) <= 1e-3)
+            Utilities::MPI::max(rate_change, comm) <= slip_tolerance)
           break;
       }
     result.linear_iterations =

@@ -307,7 +307,7 @@ namespace Sable
    * least squares) through the centroids of the surface cells (phi_s between
    * 25% and 75% of phi_max) within a radius of a centre, in the plane
    * (x, y). Column surface_angle, in degrees from the horizontal (positive
-   * when the surface rises towards -x, as it does for a drum turning
+   * when the surface rises towards +x, as it does for a drum turning
    * counter-clockwise), and surface_flatness, the rms distance of those
    * centroids from the line over the radius.
    */
@@ -378,7 +378,7 @@ namespace Sable
           const double cyy = s[5] / s[0] - my * my;
           // The principal direction of the covariance is the line.
           const double theta = 0.5 * std::atan2(2 * cxy, cxx - cyy);
-          angle              = -theta * 180 / M_PI;
+          angle              = theta * 180 / M_PI;
           // The smaller eigenvalue is the mean squared distance.
           const double l =
             0.5 * (cxx + cyy) -

@@ -128,6 +128,7 @@ namespace Sable
     bool                                 bulk = false, wall = false;
     double                               delta           = 1e-3;
     unsigned int                         max_passes      = 30;
+    double                               slip_tolerance  = 1e-3;
     double                               linear_tolerance = 1e-8;
     dealii::TrilinosWrappers::SparsityPattern sparsity;
     dealii::TrilinosWrappers::SparseMatrix    matrix;
