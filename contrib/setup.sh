@@ -1,7 +1,7 @@
 #!/bin/bash
 # Sable's setup on a fresh Debian 12 machine: installs what is missing (apt),
 # builds Sable in Release with ccache, then
-#   setup.sh run    runs the default case (prm/column_in_box), or
+#   setup.sh run    runs the default case (prm/rotating_drum), or
 #   setup.sh test   runs the fast test suite (ctest -L fast).
 # The build goes to build/ in the clone; SABLE_BUILD_DIR moves it.
 set -euo pipefail
@@ -40,8 +40,8 @@ case "$mode" in
   run)
     mkdir -p "$top/runs"
     cd "$top/runs"
-    "$build/sable" "$top/prm/column_in_box/column_in_box.prm"
-    echo "Sable setup: results in $top/runs/output-column-in-box"
+    "$build/sable" "$top/prm/rotating_drum/rotating_drum.prm"
+    echo "Sable setup: results in $top/runs/output-rotating-drum"
     ;;
   test)
     cd "$build"

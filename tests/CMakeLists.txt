@@ -23,3 +23,15 @@ add_test(NAME doc.parameter_reference
   COMMAND bash ${CMAKE_SOURCE_DIR}/contrib/parameter_doc.sh
           $<TARGET_FILE:sable-bin> --check)
 set_tests_properties(doc.parameter_reference PROPERTIES LABELS fast)
+
+# The dry-granular validation suite (long: not in CI). Each case runs its
+# sweep at three resolutions and fails outside its band; the tables and plots
+# go to doc/validation/.
+foreach(_case inclined janssen collapse silo drum)
+  add_test(NAME validation.${_case}
+    COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/contrib/validate.py ${_case}
+            --sable $<TARGET_FILE:sable-bin>
+            --runs ${CMAKE_BINARY_DIR}/validation-runs)
+  set_tests_properties(validation.${_case} PROPERTIES
+    LABELS validation TIMEOUT 36000)
+endforeach()

@@ -210,13 +210,16 @@ namespace Sable
     for (unsigned int j = 0; j < nb; ++j)
       {
         const auto &f = geometry.boundary_faces[j];
-        if (f.kind != BoundaryKind::wall || phi[f.a] <= holding ||
-            pressure[f.a] <= 0)
+        if (f.kind != BoundaryKind::wall || phi[f.a] <= holding)
           continue;
+        // (A single layer of grains on a floor bears no load at its
+        // centroid but presses on the floor with its weight.)
         const double p_wall =
           std::max(0.,
                    pressure[f.a] + rho * phi[f.a] * f.distance *
                                      (gravity * f.direction));
+        if (p_wall <= 0)
+          continue;
         const Tensor<1, dim> slip = wall_slip_velocity(j);
         // A Coulomb wall with mu_w, or a rough (no-slip) wall where the
         // material next to it shears with the bulk friction.

@@ -18,10 +18,10 @@ namespace Sable
                       "Where the grains are at t = 0:" +
                         Registry::descriptions());
     prm.declare_entry("Initial velocity",
-                      "0,0",
+                      "",
                       Patterns::Anything(),
                       "Velocity of the grains at t = 0, in m/s "
-                      "(dim comma-separated components).");
+                      "(dim comma-separated components; empty: at rest).");
     prm.declare_entry("Samples per direction",
                       "8",
                       Patterns::Integer(1, 64),

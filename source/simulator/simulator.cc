@@ -71,7 +71,10 @@ namespace Sable
         PluginRegistry<InitialCondition<dim>>::subsection_name(name));
       initial_condition->parse_parameters(prm);
       prm.leave_subsection();
+      // Empty: at rest, in any dimension.
       auto v = Utilities::split_string_list(prm.get("Initial velocity"));
+      if (v.empty())
+        v.assign(dim, "0");
       AssertThrow(v.size() >= dim,
                   ExcMessage("Initial condition/Initial velocity needs " +
                              std::to_string(dim) + " components."));

@@ -1,0 +1,410 @@
+#!/usr/bin/python3
+"""The dry-granular validation suite (ctest label 'validation').
+
+    validate.py CASE [--sable build/sable] [--levels 0,1,2] [--np 1]
+
+CASE is one of: inclined, janssen, collapse, silo, drum. Each case runs its
+prm in prm/<case>/ with --set overrides, takes the measured quantity from
+statistics.csv, compares it with the law of doc/validation/README.md and
+writes doc/validation/<case>.png, doc/validation/<case>.md (the table rows)
+and rebuilds doc/validation/README.md from all tables. The exit status is
+non-zero when a comparison falls outside its band. Runs go to
+runs/validation/<case>/ (never into the source tree).
+"""
+import argparse
+import csv
+import math
+import os
+import subprocess
+import sys
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+TOP = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+DOC = os.path.join(TOP, "doc", "validation")
+G = 9.81
+
+
+def run(sable, prm, out, sets, np_=1):
+    """Run one case into directory out and return its statistics columns."""
+    os.makedirs(out, exist_ok=True)
+    cmd = ([] if np_ == 1 else ["mpirun", "-np", str(np_)]) + [sable, prm]
+    for s in sets + ["Output directory=" + out, "Output/Format=none"]:
+        cmd += ["--set", s]
+    with open(os.path.join(out, "log"), "w") as log:
+        rc = subprocess.call(cmd, stdout=log, stderr=subprocess.STDOUT,
+                             cwd=os.path.dirname(prm))
+    if rc != 0:
+        raise RuntimeError("run failed (%d): %s; see %s/log" %
+                           (rc, " ".join(cmd), out))
+    with open(os.path.join(out, "statistics.csv")) as f:
+        rows = list(csv.DictReader(f))
+    return {k: [float(r[k]) for r in rows] for k in rows[0]}
+
+
+def gravity(theta_deg):
+    t = math.radians(theta_deg)
+    return "Material/Gravity direction=%.9f,%.9f" % (math.sin(t), -math.cos(t))
+
+
+class Report:
+    """Rows of (quantity, measured, reference, relative error, band, ok)."""
+
+    def __init__(self, case, title, command):
+        self.case, self.title, self.command = case, title, command
+        self.rows, self.notes = [], []
+
+    def add(self, what, measured, reference, band, ok=None, absolute=False):
+        err = (abs(measured - reference) if absolute else
+               abs(measured - reference) / abs(reference))
+        if ok is None:
+            ok = err <= band
+        self.rows.append((what, measured, reference, err, band, absolute, ok))
+        return ok
+
+    def write(self):
+        lines = ["### %s\n" % self.title, "`%s`\n" % self.command,
+                 "![%s](%s.png)\n" % (self.case, self.case),
+                 "| quantity | measured | reference | error | band | pass |",
+                 "|---|---|---|---|---|---|"]
+        for what, m, r, e, b, absolute, ok in self.rows:
+            lines.append("| %s | %.4g | %.4g | %s | %s | %s |" % (
+                what, m, r, ("%.3g" % e) if absolute else "%.1f%%" % (100 * e),
+                ("%.3g" % b) if absolute else "%.0f%%" % (100 * b),
+                "yes" if ok else "**no**"))
+        lines += [""] + self.notes + [""]
+        with open(os.path.join(DOC, self.case + ".md"), "w") as f:
+            f.write("\n".join(lines))
+        rebuild_readme()
+        return all(r[-1] for r in self.rows)
+
+
+def rebuild_readme():
+    order = ["inclined", "janssen", "collapse", "silo", "drum"]
+    parts = ["# Validation: dry granular flow\n",
+             "Made by `contrib/validate.py` (ctest -L validation); every "
+             "table row is a comparison with its band, and a case fails when "
+             "a row fails. Sections appear once their case has been run.\n"]
+    for c in order:
+        p = os.path.join(DOC, c + ".md")
+        if os.path.exists(p):
+            parts.append(open(p).read())
+    with open(os.path.join(DOC, "README.md"), "w") as f:
+        f.write("\n".join(parts))
+
+
+def inclined(args):
+    """Threshold angle of an infinite layer: flows above atan(mu_s)."""
+    mu = 0.5
+    exact = math.degrees(math.atan(mu))
+    angles = [25.0, 25.5, 26.0, 26.5, 27.0, 27.5, 28.0]
+    prm = os.path.join(TOP, "prm", "inclined_layer", "inclined_layer.prm")
+    rep = Report("inclined", "Inclined layer: threshold angle of flow",
+                 "contrib/validate.py inclined --levels " + args.levels)
+    fig, ax = plt.subplots(figsize=(6, 4))
+    ok = True
+    for level in args.level_list:
+        accel = []
+        for th in angles:
+            s = run(args.sable, prm,
+                    os.path.join(args.runs, "inclined", "l%d_%.1f" % (level, th)),
+                    [gravity(th), "Mesh refinement/Initial global refinement=%d" % level,
+                     "Time stepping/End time=0.4"], args.np)
+            t, v = s["time"], s["region_velocity_x"]
+            # Mean acceleration over the second half of the run.
+            i = next(k for k, x in enumerate(t) if x >= 0.2)
+            accel.append((v[-1] - v[i]) / (t[-1] - t[i]))
+        flowing = [th for th, a in zip(angles, accel) if a > 0.01]
+        stopped = [th for th, a in zip(angles, accel) if a <= 0.01]
+        threshold = 0.5 * (max(stopped) + min(flowing)) if flowing and stopped else float("nan")
+        ax.plot(angles, accel, "o-", label="level %d" % level)
+        ok &= rep.add("threshold angle (deg), level %d" % level, threshold, exact, 1.0,
+                      absolute=True)
+    th = [a * 0.01 + 24.5 for a in range(400)]
+    ax.plot(th, [max(0, G * (math.sin(math.radians(x)) - mu * math.cos(math.radians(x))))
+                 for x in th], "k--", label="rigid-plastic g(sin - mu cos)")
+    ax.axvline(exact, color="gray", lw=0.8)
+    ax.set_xlabel("slope angle (deg)")
+    ax.set_ylabel("mean acceleration (m/s$^2$)")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(os.path.join(DOC, "inclined.png"), dpi=120)
+    rep.notes.append("Coulomb friction mu_s = 0.5 (atan = %.2f deg), a periodic "
+                     "layer 0.05 m deep on a rough floor. A run counts as flowing "
+                     "when its mean acceleration over 0.2-0.4 s exceeds 0.01 m/s^2; "
+                     "the threshold is the midpoint between the steepest layer at "
+                     "rest and the gentlest that flows (0.5 deg apart)." % exact)
+    return rep.write() and ok
+
+
+def janssen_pressure(z, W=0.1, mu_w=0.4, K=1.0, rho_b=0.6 * 2500):
+    return rho_b * G * W / (2 * mu_w * K) * (1 - math.exp(-2 * mu_w * K * z / W))
+
+
+def janssen(args):
+    """Base pressure against fill height in a slow discharge."""
+    prm = os.path.join(TOP, "prm", "janssen_silo", "janssen_silo.prm")
+    rep = Report("janssen", "Janssen silo: base pressure against fill height",
+                 "contrib/validate.py janssen --levels " + args.levels)
+    fills = [0.05, 0.1, 0.2, 0.3]
+    fig, ax = plt.subplots(figsize=(6, 4))
+    ok = True
+    for level in args.level_list:
+        h = 0.4 / 32 / 2 ** level
+        zs, ps = [], []
+        for H in fills:
+            s = run(args.sable, prm,
+                    os.path.join(args.runs, "janssen", "l%d_%.2f" % (level, H)),
+                    ["Initial condition/Box/Upper corner=0.05,%g" % H,
+                     "Mesh refinement/Initial global refinement=%d" % level,
+                     "Postprocess/Region average/Upper corner=-0.0125,%g" % h,
+                     "Time stepping/End time=0.2"], args.np)
+            # Average over 0.1-0.2 s of the discharge; the fill height from
+            # the solid volume in the slot (0.1 m wide, packed).
+            idx = [k for k, t in enumerate(s["time"]) if t >= 0.1]
+            p = sum(s["region_pressure"][k] for k in idx) / len(idx)
+            z = sum(s["solid_volume"][k] for k in idx) / len(idx) / (0.1 * 0.6)
+            zs.append(z)
+            ps.append(p)
+            # The region's centroid is h/2 above the floor.
+            ok &= rep.add("p_base at fill %.3f m (Pa), level %d" % (z, level), p,
+                          janssen_pressure(z - h / 2), 0.10)
+        ax.plot(zs, ps, "o", label="Sable, level %d" % level)
+    z = [0.005 * k for k in range(1, 70)]
+    ax.plot(z, [janssen_pressure(x) for x in z], "k-", label="Janssen, K = 1")
+    ax.plot(z, [0.6 * 2500 * G * x for x in z], "k:", label="hydrostatic")
+    ax.set_ylim(0, 3000)
+    ax.set_xlabel("fill height z (m)")
+    ax.set_ylabel("base pressure (Pa)")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(os.path.join(DOC, "janssen.png"), dpi=120)
+    rep.notes.append(
+        "A slot W = 0.1 m, mu_w = 0.4, drained slowly through a 0.0125 m orifice "
+        "so that the wall friction is mobilised. The stress ratio K is measured "
+        "as 1 from the solution: the model's frictional stress is a shear "
+        "traction on faces, so the horizontal and the vertical normal stress are "
+        "both p_s. The base pressure is the mean p_s of the bottom cell layer "
+        "beside the orifice over 0.1-0.2 s of discharge.")
+    return rep.write() and ok
+
+
+def collapse(args):
+    """Runout and final height of a 2D column collapse."""
+    prm = os.path.join(TOP, "prm", "column_collapse", "column_collapse.prm")
+    rep = Report("collapse", "Column collapse: runout and final height",
+                 "contrib/validate.py collapse --levels " + args.levels)
+    Li = 0.05
+    ratios = [0.5, 1, 2, 4, 8]
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4))
+    ok = True
+    for level in args.level_list:
+        run_out, height, stops = [], [], []
+        for a in ratios:
+            Hi = a * Li
+            Lx = Li * (1 + 2.6 * max(1.2 * a, 1.9 * a ** (2 / 3)))
+            Ly = 1.25 * Hi
+            # Cells of about Li / 8 on the coarse mesh, refined at the surface.
+            nx, ny = max(2, round(Lx / (Li / 4))), max(2, round(Ly / (Li / 4)))
+            s = run(args.sable, prm,
+                    os.path.join(args.runs, "collapse", "l%d_a%g" % (level, a)),
+                    ["Geometry/Box/Extents=%g,%g" % (Lx, Ly),
+                     "Geometry/Box/Subdivisions=%d,%d" % (nx, ny),
+                     "Initial condition/Box/Upper corner=%g,%g" % (Li, Hi),
+                     "Mesh refinement/Maximum level=%d" % (2 + level),
+                     "Mesh refinement/Initial global refinement=1",
+                     "Time stepping/End time=%g" % (6 * math.sqrt(Hi / G))],
+                    args.np)
+            ke = s["kinetic_energy"]
+            kmax = max(ke)
+            imax = ke.index(kmax)
+            # Stopped: the kinetic energy falls below 1% of its peak.
+            stop = next((k for k in range(imax, len(ke)) if ke[k] < 0.01 * kmax),
+                        len(ke) - 1)
+            Lf, Hf = s["front_position"][stop], s["pile_height"][stop]
+            run_out.append((Lf - Li) / Li)
+            height.append(Hf / Li)
+            stops.append(s["time"][stop] / math.sqrt(Hi / G))
+        for a, r, hf, ts in zip(ratios, run_out, height, stops):
+            if a < 1.8:
+                ref = 1.2 * a
+            elif a > 2.8:
+                ref = 1.9 * a ** (2 / 3)
+            else:
+                lo, hi = 1.2 * a, 1.9 * a ** (2 / 3)
+                ref = 0.5 * (lo + hi)
+            ok &= rep.add("runout (Lf-Li)/Li, a = %g, level %d" % (a, level), r, ref,
+                          0.15)
+            href = a if a <= 1 else a ** 0.4
+            ok &= rep.add("H_f / L_i, a = %g, level %d" % (a, level), hf, href, 0.10)
+            rep.notes.append("a = %g, level %d: stopped at t = %.2f sqrt(H_i/g)." %
+                             (a, level, ts))
+        ax1.loglog(ratios, run_out, "o-", label="Sable, level %d" % level)
+        ax2.loglog(ratios, height, "o-", label="Sable, level %d" % level)
+    a = [0.3 + 0.05 * k for k in range(200)]
+    ax1.loglog([x for x in a if x < 3.5], [1.2 * x for x in a if x < 3.5], "k--",
+               label="1.2 a")
+    ax1.loglog([x for x in a if x > 1.5], [1.9 * x ** (2 / 3) for x in a if x > 1.5],
+               "k:", label="1.9 a^(2/3)")
+    ax2.loglog([x for x in a if x <= 1], [x for x in a if x <= 1], "k--", label="a")
+    ax2.loglog([x for x in a if x >= 1], [x ** 0.4 for x in a if x >= 1], "k:",
+               label="a^0.4")
+    for ax, yl in ((ax1, "runout (L_f - L_i)/L_i"), (ax2, "H_f / L_i")):
+        ax.set_xlabel("aspect ratio a")
+        ax.set_ylabel(yl)
+        ax.legend()
+    fig.tight_layout()
+    fig.savefig(os.path.join(DOC, "collapse.png"), dpi=120)
+    rep.notes.append(
+        "mu(I) (mu_s 0.38, mu_2 0.64, I_0 0.279, d 1 mm), L_i = 0.05 m, rough "
+        "floor, the left wall a symmetry plane. At a = 2, between the branches, "
+        "the reference is the midpoint of 1.2 a and 1.9 a^(2/3). The H_f law is "
+        "a for a <= 1 and a^0.4 above, as usually quoted (the prefactors depend "
+        "on the material).")
+    return rep.write() and ok
+
+
+def silo(args):
+    """Beverloo: discharge rate against orifice width."""
+    prm = os.path.join(TOP, "prm", "silo_discharge", "silo_discharge.prm")
+    rep = Report("silo", "Silo discharge: Beverloo scaling",
+                 "contrib/validate.py silo --levels " + args.levels)
+    widths = [0.02, 0.03, 0.04, 0.05]
+    d, k = 0.001, 1.5
+    fig, ax = plt.subplots(figsize=(6, 4))
+    ok = True
+    for level in args.level_list:
+        rates = []
+        for W in widths:
+            s = run(args.sable, prm,
+                    os.path.join(args.runs, "silo", "l%d_%g" % (level, W)),
+                    ["Geometry/Silo/Orifice width=%g" % W,
+                     "Mesh refinement/Initial global refinement=%d" % level,
+                     # Long enough to drain to below 30%: the rate measured
+                     # at W = 0.04 m (0.0061 m^2/s) scaled with Beverloo.
+                     "Time stepping/End time=%g" % (
+                         0.8 * 0.036 / (0.0061 * ((W - k * d) / 0.0385) ** 1.5))],
+                    args.np)
+            t, out, dt, vol = s["time"], s["outflow_volume"], s["dt"], s["solid_volume"]
+            v0 = vol[0]
+            # Rate Q (m^2/s, 2D) over the part of the run where the fill is
+            # between 80% and 30% of the initial volume.
+            def rate(lo, hi):
+                idx = [i for i in range(1, len(t)) if lo * v0 <= vol[i] <= hi * v0]
+                if len(idx) < 10:
+                    return float("nan")
+                return sum(out[i] for i in idx) / sum(dt[i] for i in idx)
+            rates.append(rate(0.3, 0.8))
+            if W == widths[-1]:
+                q80, q30 = rate(0.75, 0.85), rate(0.25, 0.35)
+                ok &= rep.add("rate at 80%% / rate at 30%% fill, W = %g, level %d" %
+                              (W, level), q80 / q30, 1.0, 0.05)
+        x = [math.log(W - k * d) for W in widths]
+        y = [math.log(q) for q in rates]
+        n = len(x)
+        mx, my = sum(x) / n, sum(y) / n
+        slope = sum((a - mx) * (b - my) for a, b in zip(x, y)) / sum((a - mx) ** 2 for a in x)
+        ok &= rep.add("Beverloo exponent, level %d" % level, slope, 1.5, 0.15,
+                      absolute=True)
+        ax.loglog([W - k * d for W in widths], rates, "o-", label="Sable, level %d" % level)
+    ax.set_xlabel("W - k d (m)")
+    ax.set_ylabel("discharge rate Q (m$^2$/s)")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(os.path.join(DOC, "silo.png"), dpi=120)
+    rep.notes.append("2D slot, mu(I) rheology, wall friction 0.3; k = 1.5 and d = "
+                     "1 mm fixed, the exponent fitted by least squares in log-log.")
+    return rep.write() and ok
+
+
+def drum(args):
+    """Dynamic angle of repose against the Froude number."""
+    prm = os.path.join(TOP, "prm", "rotating_drum", "rotating_drum.prm")
+    rep = Report("drum", "Rotating drum: dynamic angle of repose",
+                 "contrib/validate.py drum --levels " + args.levels)
+    R = 0.1
+    froude = [3e-4, 1e-3, 3e-3, 1e-2]
+    fig, ax = plt.subplots(figsize=(6, 4))
+    ok = True
+
+    def angle(s):
+        t = s["time"]
+        idx = [i for i, x in enumerate(t) if x >= t[-1] - 1.0]
+        return (sum(s["surface_angle"][i] for i in idx) / len(idx),
+                max(s["surface_flatness"][i] for i in idx))
+
+    for level in args.level_list:
+        angles = []
+        for fr in froude:
+            omega = math.sqrt(fr * G / R)
+            # Long enough for the bed to turn past the angle of repose and
+            # settle: 1.5 rad of rotation, at least 3 s.
+            end = max(3.0, 1.5 / omega)
+            s = run(args.sable, prm,
+                    os.path.join(args.runs, "drum", "l%d_%g" % (level, fr)),
+                    ["Boundary conditions/Angular velocity=%.6g" % omega,
+                     "Mesh refinement/Initial global refinement=%d" % (3 + level),
+                     "Time stepping/End time=%g" % end], args.np)
+            a, flat = angle(s)
+            angles.append(a)
+            ok &= rep.add("surface flatness (rms / radius), Fr = %g, level %d" %
+                          (fr, level), flat, 0.0, 0.05, absolute=True)
+        rising = all(b >= a - 0.2 for a, b in zip(angles, angles[1:])) and \
+            angles[-1] > angles[0]
+        ok &= rep.add("angle rises with Fr (last minus first, deg), level %d" % level,
+                      angles[-1] - angles[0], 0.0, 0.0, ok=rising, absolute=True)
+        ax.semilogx(froude, angles, "o-", label="Sable, level %d" % level)
+        # Doubling g at fixed Fr: Omega grows by sqrt 2.
+        fr = 1e-3
+        omega = math.sqrt(fr * 2 * G / R)
+        s = run(args.sable, prm,
+                os.path.join(args.runs, "drum", "l%d_2g" % level),
+                ["Boundary conditions/Angular velocity=%.6g" % omega,
+                 "Material/Gravity magnitude=%g" % (2 * G),
+                 "Mesh refinement/Initial global refinement=%d" % (3 + level),
+                 "Time stepping/End time=3"], args.np)
+        a2, _ = angle(s)
+        ok &= rep.add("angle with 2g at Fr = 1e-3 (deg), level %d" % level, a2,
+                      angles[1], 1.0, absolute=True)
+    ax.axhline(math.degrees(math.atan(0.38)), color="gray", lw=0.8,
+               label="atan(mu_s)")
+    ax.set_xlabel("Froude number")
+    ax.set_ylabel("dynamic angle of repose (deg)")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(os.path.join(DOC, "drum.png"), dpi=120)
+    rep.notes.append("Half-filled drum R = 0.1 m, rough rotating wall, mu(I) "
+                     "(mu_s 0.38). The angle is the mean of the fitted surface "
+                     "line over the last second; flatness is the rms distance of "
+                     "the surface cells from it over the window radius.")
+    return rep.write() and ok
+
+
+CASES = {"inclined": inclined, "janssen": janssen, "collapse": collapse,
+         "silo": silo, "drum": drum}
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("case", choices=sorted(CASES))
+    p.add_argument("--sable", default=os.path.join(TOP, "build", "sable"))
+    p.add_argument("--levels", default="0,1,2",
+                   help="extra refinement levels to run (comma-separated)")
+    p.add_argument("--np", type=int, default=1, help="MPI ranks per run")
+    p.add_argument("--runs", default=os.path.join(TOP, "runs", "validation"))
+    args = p.parse_args()
+    args.level_list = [int(x) for x in args.levels.split(",")]
+    args.sable = os.path.abspath(args.sable)
+    os.makedirs(DOC, exist_ok=True)
+    ok = CASES[args.case](args)
+    print("validation %s: %s (see doc/validation/README.md)" %
+          (args.case, "pass" if ok else "FAIL"))
+    sys.exit(0 if ok else 1)
+
+
+if __name__ == "__main__":
+    main()
