@@ -27,9 +27,12 @@ if [ -n "$missing" ]; then
     --no-install-recommends $missing
 fi
 
-# mpirun refuses root unless told; ccache hits across clones with a base dir.
+# mpirun refuses root unless told; ccache hits across clones with a base dir
+# and without hashing the build directory (deal.II's release flags carry -g,
+# and with -g ccache hashes the working directory by default).
 export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
 export CCACHE_BASEDIR="$top"
+export CCACHE_NOHASHDIR=1
 export OMPI_MCA_rmaps_base_oversubscribe=1
 
 cmake -S "$top" -B "$build" -DCMAKE_BUILD_TYPE=Release > "$build.cmake.log" 2>&1 ||

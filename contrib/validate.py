@@ -272,7 +272,9 @@ def silo(args):
     prm = os.path.join(TOP, "prm", "silo_discharge", "silo_discharge.prm")
     rep = Report("silo", "Silo discharge: Beverloo scaling",
                  "contrib/validate.py silo --levels " + args.levels)
-    widths = [0.02, 0.03, 0.04, 0.05]
+    # Multiples of the coarse cell (0.0125 m): the orifice is made of whole
+    # floor faces, so a width between two multiples would be rounded.
+    widths = [0.025, 0.05, 0.075, 0.1]
     d, k = 0.001, 1.5
     fig, ax = plt.subplots(figsize=(6, 4))
     ok = True
@@ -286,7 +288,8 @@ def silo(args):
                      # Long enough to drain to below 30%: the rate measured
                      # at W = 0.04 m (0.0061 m^2/s) scaled with Beverloo.
                      "Time stepping/End time=%g" % (
-                         0.8 * 0.036 / (0.0061 * ((W - k * d) / 0.0385) ** 1.5))],
+                         min(12., 0.8 * 0.036 /
+                             (0.0061 * ((W - k * d) / 0.0385) ** 1.5)))],
                     args.np)
             t, out, dt, vol = s["time"], s["outflow_volume"], s["dt"], s["solid_volume"]
             v0 = vol[0]
