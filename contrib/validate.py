@@ -349,7 +349,7 @@ def drum(args):
             s = run(args.sable, prm,
                     os.path.join(args.runs, "drum", "l%d_%g" % (level, fr)),
                     ["Boundary conditions/Angular velocity=%.6g" % omega,
-                     "Mesh refinement/Initial global refinement=%d" % (3 + level),
+                     "Mesh refinement/Initial global refinement=%d" % (4 + level),
                      "Time stepping/End time=%g" % end], args.np)
             a, flat = angle(s)
             angles.append(a)
@@ -367,7 +367,7 @@ def drum(args):
                 os.path.join(args.runs, "drum", "l%d_2g" % level),
                 ["Boundary conditions/Angular velocity=%.6g" % omega,
                  "Material/Gravity magnitude=%g" % (2 * G),
-                 "Mesh refinement/Initial global refinement=%d" % (3 + level),
+                 "Mesh refinement/Initial global refinement=%d" % (4 + level),
                  "Time stepping/End time=3"], args.np)
         a2, _ = angle(s)
         ok &= rep.add("angle with 2g at Fr = 1e-3 (deg), level %d" % level, a2,
