@@ -130,8 +130,8 @@ namespace Sable
   double
   FrictionSolver<dim>::face_pressure(const FiniteVolumeGeometry<dim> &geometry,
                                      const unsigned int               i,
-                                     const std::vector<double> &pressure,
-                                     const std::vector<double> &distance)
+                                     const std::vector<double>       &pressure,
+                                     const std::vector<double>       &distance)
   {
     const auto  &f  = geometry.interior_faces[i];
     const double ha = geometry.cells[f.a].h, hb = geometry.cells[f.b].h;
@@ -141,8 +141,7 @@ namespace Sable
         // A free surface inside the cell without pressure: interpolate to
         // p = 0 at the surface, as the pressure correction does.
         const bool   a_packed = pa >= pb;
-        const double d_packed =
-          f.distance * (a_packed ? ha : hb) / (ha + hb);
+        const double d_packed = f.distance * (a_packed ? ha : hb) / (ha + hb);
         return std::max(pa, pb) * (distance[i] - d_packed) / distance[i];
       }
     return (pa * hb + pb * ha) / (ha + hb);
@@ -161,14 +160,14 @@ namespace Sable
     FrictionResult result;
     if (!active())
       return result;
-    const auto    &cells   = geometry.cells;
-    const auto     n       = cells.size();
-    const auto     nf      = geometry.interior_faces.size();
-    const auto     nb      = geometry.boundary_faces.size();
-    const double   rho     = run.grain_density;
-    const double   holding = GranularSolver<dim>::holding_fraction * run.phi_max;
-    const double   empty   = GranularSolver<dim>::empty_fraction * run.phi_max;
-    const MPI_Comm comm    = geometry.communicator;
+    const auto  &cells   = geometry.cells;
+    const auto   n       = cells.size();
+    const auto   nf      = geometry.interior_faces.size();
+    const auto   nb      = geometry.boundary_faces.size();
+    const double rho     = run.grain_density;
+    const double holding = GranularSolver<dim>::holding_fraction * run.phi_max;
+    const double empty   = GranularSolver<dim>::empty_fraction * run.phi_max;
+    const MPI_Comm comm  = geometry.communicator;
 
     // Which faces slip is the warm start of the next step while the mesh
     // stays.
@@ -184,7 +183,7 @@ namespace Sable
     // relates its traction to the rate
     // r = |v_b - v_a| / d (twice |D'| in simple shear); a wall to the slip
     // rate |v - v_w|_t / d.
-    std::vector<double>         bound(nf, 0.), wall_bound(nb, 0.);
+    std::vector<double> bound(nf, 0.), wall_bound(nb, 0.);
     for (unsigned int i = 0; i < nf && bulk; ++i)
       {
         const auto  &f  = geometry.interior_faces[i];
@@ -197,8 +196,9 @@ namespace Sable
           model->coefficient(r, pf, rho, run.grain_diameter) * pf * f.area;
       }
     auto wall_slip_velocity = [&](const unsigned int j) {
-      const auto          &f   = geometry.boundary_faces[j];
-      const Tensor<1, dim> rel = velocity[f.a] - bc->wall_velocity(f.id, f.center);
+      const auto          &f = geometry.boundary_faces[j];
+      const Tensor<1, dim> rel =
+        velocity[f.a] - bc->wall_velocity(f.id, f.center);
       return Tensor<1, dim>(rel - (rel * f.normal) * f.normal);
     };
     // The wall pressure: p_s extrapolated from the centroid with the
@@ -216,8 +216,8 @@ namespace Sable
         // centroid but presses on the floor with its weight.)
         const double p_wall =
           std::max(0.,
-                   pressure[f.a] + rho * phi[f.a] * f.distance *
-                                     (gravity * f.direction));
+                   pressure[f.a] +
+                     rho * phi[f.a] * f.distance * (gravity * f.direction));
         if (p_wall <= 0)
           continue;
         const Tensor<1, dim> slip = wall_slip_velocity(j);
@@ -242,12 +242,10 @@ namespace Sable
     // at a rate below 2 delta; slipping, c = bound / |relative velocity of
     // the last pass|, so that the traction is the bound at that slip and,
     // being implicit, can slow the slip but never reverse it.
-    auto coefficient = [&](const double b,
-                           const double d,
-                           const bool   slip,
-                           const double rate) {
-      return b / (d * (slip ? std::max(rate, 2 * delta) : 2 * delta));
-    };
+    auto coefficient =
+      [&](const double b, const double d, const bool slip, const double rate) {
+        return b / (d * (slip ? std::max(rate, 2 * delta) : 2 * delta));
+      };
 
     TrilinosWrappers::MPI::Vector x(geometry.owned_dofs, comm), rhs[dim];
     for (unsigned int d = 0; d < dim; ++d)
@@ -271,8 +269,8 @@ namespace Sable
             if (bound[i] <= 0)
               continue;
             const auto  &f = geometry.interior_faces[i];
-            const double T = coefficient(bound[i], f.distance, face_slip[i],
-                                         face_rate[i]);
+            const double T =
+              coefficient(bound[i], f.distance, face_slip[i], face_rate[i]);
             diag[f.a] += T;
             diag[f.b] += T;
             if (cells[f.a].owned)
@@ -287,9 +285,11 @@ namespace Sable
           {
             if (wall_bound[j] <= 0)
               continue;
-            const auto          &f = geometry.boundary_faces[j];
-            const double         k = coefficient(wall_bound[j], f.distance,
-                                         wall_slip[j], wall_rate[j]);
+            const auto          &f   = geometry.boundary_faces[j];
+            const double         k   = coefficient(wall_bound[j],
+                                         f.distance,
+                                         wall_slip[j],
+                                         wall_rate[j]);
             const Tensor<1, dim> vw  = bc->wall_velocity(f.id, f.center);
             const Tensor<1, dim> rel = velocity[f.a] - vw;
             diag[f.a] += k;
@@ -317,7 +317,7 @@ namespace Sable
               if (cells[c].owned)
                 x[cells[c].dof] = velocity[c][d];
             x.compress(VectorOperation::insert);
-            SolverControl control(1000,
+            SolverControl                           control(1000,
                                   std::max(linear_tolerance * rhs[d].l2_norm(),
                                            1e-300));
             SolverCG<TrilinosWrappers::MPI::Vector> cg(control);
@@ -348,18 +348,18 @@ namespace Sable
         // the sets stay and the slip rates have settled.
         unsigned int changed = 0;
         double       ratio = 0, rate_change = 0;
-        auto         update = [&](const double  b,
-                          const double  d,
-                          const double  r,
-                          char         &slip,
-                          double       &rate,
-                          const bool    counts) {
+        auto         update = [&](const double b,
+                          const double d,
+                          const double r,
+                          char        &slip,
+                          double      &rate,
+                          const bool   counts) {
           const double t = coefficient(b, d, slip, rate) * d * r;
           ratio          = std::max(ratio, t / b);
           const bool now = slip ? r > 2 * delta : t > b;
           if (slip && now)
-            rate_change =
-              std::max(rate_change, std::abs(r - rate) / std::max(r, 2 * delta));
+            rate_change = std::max(rate_change,
+                                   std::abs(r - rate) / std::max(r, 2 * delta));
           changed += counts && now != static_cast<bool>(slip);
           slip = now;
           rate = r;

@@ -102,23 +102,20 @@ namespace Sable
         // surface inside the unloaded cell, at the height its fill gives
         // above the face, not at its centroid. The loaded cell then carries
         // the weight of the material above it to second order.
-        distance[i]       = f.distance;
-        const auto  &ca   = cells[f.a];
-        const auto  &cb   = cells[f.b];
-        const double g_n  = gravity.norm();
-        const bool   la   = state.pressure[f.a] > load_fraction * rho *
-                                                 run.phi_max * g_n * ca.h;
-        const bool   lb   = state.pressure[f.b] > load_fraction * rho *
-                                                 run.phi_max * g_n * cb.h;
+        distance[i]      = f.distance;
+        const auto  &ca  = cells[f.a];
+        const auto  &cb  = cells[f.b];
+        const double g_n = gravity.norm();
+        const bool   la =
+          state.pressure[f.a] > load_fraction * rho * run.phi_max * g_n * ca.h;
+        const bool lb =
+          state.pressure[f.b] > load_fraction * rho * run.phi_max * g_n * cb.h;
         if (la != lb)
           {
             const double h_loaded = la ? ca.h : cb.h;
-            const double d_loaded =
-              f.distance * h_loaded / (ca.h + cb.h);
-            const double fill =
-              std::min(1., (la ? pb : pa) / run.phi_max);
-            distance[i] =
-              d_loaded + 2. * fill * (f.distance - d_loaded);
+            const double d_loaded = f.distance * h_loaded / (ca.h + cb.h);
+            const double fill     = std::min(1., (la ? pb : pa) / run.phi_max);
+            distance[i] = d_loaded + 2. * fill * (f.distance - d_loaded);
           }
         system.interior_transmissibility[i] =
           dt * dt * f.area * weight[i] / distance[i];
@@ -337,8 +334,7 @@ namespace Sable
     friction_result = FrictionResult();
     if (friction && friction->active())
       friction_result =
-        friction->apply(
-          geometry, exchange, state.phi, p, distance, dt, v_new);
+        friction->apply(geometry, exchange, state.phi, p, distance, dt, v_new);
 
     // Transport of phi_s and of the momentum with the corrected fluxes.
     double out_local = 0, in_local = 0;
@@ -391,7 +387,8 @@ namespace Sable
     // wall's tangential velocity within the step (with friction the
     // implicit step holds them).
     const bool reset_no_slip = !(friction && friction->handles_no_slip());
-    for (unsigned int j = 0; reset_no_slip && j < geometry.boundary_faces.size();
+    for (unsigned int j = 0;
+         reset_no_slip && j < geometry.boundary_faces.size();
          ++j)
       {
         const auto &f = geometry.boundary_faces[j];

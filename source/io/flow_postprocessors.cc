@@ -91,9 +91,9 @@ namespace Sable
     void
     parse_parameters(ParameterHandler &prm) override
     {
-      lower = parse_point<dim>(prm.get("Lower corner"),
+      lower      = parse_point<dim>(prm.get("Lower corner"),
                                "Postprocess/Region average/Lower corner");
-      upper = parse_point<dim>(prm.get("Upper corner"),
+      upper      = parse_point<dim>(prm.get("Upper corner"),
                                "Postprocess/Region average/Upper corner");
       max_speed  = prm.get_double("Maximum mean speed");
       check_from = prm.get_double("Check from time");
@@ -120,7 +120,7 @@ namespace Sable
     void
     execute(const StepContext<dim> &ctx, Statistics &statistics) override
     {
-      const auto    &cells = ctx.geometry.cells;
+      const auto    &cells  = ctx.geometry.cells;
       double         volume = 0, pressure = 0, cell_volume = 0;
       Tensor<1, dim> momentum;
       for (unsigned int c = 0; c < cells.size(); ++c)
@@ -152,14 +152,14 @@ namespace Sable
       statistics.add("region_speed", v.norm());
       statistics.add("region_pressure",
                      cell_volume > 0 ? pressure / cell_volume : 0.);
-      last_speed    = v.norm();
+      last_speed = v.norm();
       if (ctx.state.time >= check_from)
         largest_speed = std::max(largest_speed, last_speed);
       AssertThrow(max_speed < 0 || ctx.state.time < check_from ||
                     last_speed <= max_speed,
                   ExcMessage("Region average: the mean speed " +
-                             six(last_speed) + " m/s at t = " +
-                             six(ctx.state.time) +
+                             six(last_speed) +
+                             " m/s at t = " + six(ctx.state.time) +
                              " s exceeds the bound Maximum mean speed = " +
                              six(max_speed) + " m/s."));
       // The velocity at the first step at or after each end of the window.
@@ -180,7 +180,8 @@ namespace Sable
               acceleration_ok    = error <= tolerance;
               AssertThrow(acceleration_ok,
                           ExcMessage("Region average: the mean acceleration " +
-                                     six(a.norm()) + " m/s^2 differs from "
+                                     six(a.norm()) +
+                                     " m/s^2 differs from "
                                      "the expected " +
                                      six(expected.norm()) + " m/s^2 by " +
                                      six(100 * error) + "%, more than " +
@@ -197,19 +198,18 @@ namespace Sable
           << six(largest_speed) << " m/s\n";
       if (max_speed >= 0)
         out << "region average: mean speed <= " << six(max_speed)
-            << " m/s: " << (largest_speed <= max_speed ? "yes" : "no")
-            << '\n';
+            << " m/s: " << (largest_speed <= max_speed ? "yes" : "no") << '\n';
       if (check_acceleration && have_end)
         out << "region average: acceleration " << six(measured.norm())
             << " m/s^2, expected " << six(expected.norm()) << " within "
-            << six(100 * tolerance)
-            << "%: " << (acceleration_ok ? "yes" : "no") << '\n';
+            << six(100 * tolerance) << "%: " << (acceleration_ok ? "yes" : "no")
+            << '\n';
     }
 
   private:
     Point<dim>     lower, upper;
     double         last_speed = 0, largest_speed = 0, max_speed = -1;
-    double         check_from = 0;
+    double         check_from         = 0;
     bool           check_acceleration = false, acceleration_ok = false;
     Tensor<1, dim> expected, v_start, measured;
     double         window_start = 0.1, window_end = 0.2, t_start = 0;
@@ -273,10 +273,10 @@ namespace Sable
           // a cell half full along the axis puts the edge at its centroid.
           const double fill = phi / ctx.run.phi_max;
           const double h    = std::pow(cells[c].volume, 1. / dim);
-          front  = std::max(front, cells[c].centroid[axis] + (fill - 0.5) * h);
-          height = std::max(height,
-                            up * Tensor<1, dim>(cells[c].centroid) +
-                              (fill - 0.5) * h);
+          front = std::max(front, cells[c].centroid[axis] + (fill - 0.5) * h);
+          height =
+            std::max(height,
+                     up * Tensor<1, dim>(cells[c].centroid) + (fill - 0.5) * h);
         }
       const MPI_Comm comm = ctx.geometry.communicator;
       front               = Utilities::MPI::max(front, comm);
@@ -297,8 +297,8 @@ namespace Sable
     }
 
   private:
-    double       threshold = 0.5;
-    unsigned int axis      = 0;
+    double       threshold  = 0.5;
+    unsigned int axis       = 0;
     double       last_front = 0, last_height = 0;
   };
 
@@ -333,12 +333,11 @@ namespace Sable
     void
     parse_parameters(ParameterHandler &prm) override
     {
-      const auto c = parse_doubles(prm.get("Center"),
-                                   2,
-                                   "Postprocess/Surface angle/Center");
-      center[0]    = c[0];
-      center[1]    = c[1];
-      radius       = prm.get_double("Radius");
+      const auto c =
+        parse_doubles(prm.get("Center"), 2, "Postprocess/Surface angle/Center");
+      center[0] = c[0];
+      center[1] = c[1];
+      radius    = prm.get_double("Radius");
     }
 
     void

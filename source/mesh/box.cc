@@ -62,14 +62,13 @@ namespace Sable
           subdivisions[d] = Utilities::string_to_int(n[d]);
         }
       distortion = prm.get_double("Random distortion");
-      periodic   = parse_ids(prm.get("Periodic axes"),
-                           "Geometry/Box/Periodic axes");
+      periodic =
+        parse_ids(prm.get("Periodic axes"), "Geometry/Box/Periodic axes");
       for (const unsigned int axis : periodic)
         AssertThrow(axis < dim,
                     ExcMessage("Geometry/Box/Periodic axes: axis " +
-                               std::to_string(axis) +
-                               " does not exist in " + std::to_string(dim) +
-                               "D."));
+                               std::to_string(axis) + " does not exist in " +
+                               std::to_string(dim) + "D."));
       AssertThrow(periodic.empty() || distortion == 0,
                   ExcMessage("Geometry/Box: a periodic box cannot be "
                              "distorted."));

@@ -131,29 +131,29 @@ namespace Sable
     // Interfaces, seen from the owned cells.
     // Across a periodic boundary, the neighbour's centroid is seen shifted
     // by the period (along the face normal).
-    auto add_interface = [&](const unsigned int k,
-                             const unsigned int n,
-                             const auto        &face,
+    auto add_interface = [&](const unsigned int   k,
+                             const unsigned int   n,
+                             const auto          &face,
                              const Tensor<1, dim> shift_of_n = {}) {
-        const Cell &ck = cells[k], &cn = cells[n];
-        // Record once: from a when both are owned, else from the owned side.
-        const bool k_first = ck.iterator->id() < cn.iterator->id();
-        if (cn.owned && !k_first)
-          return;
-        InteriorFace f;
-        f.a = k_first ? k : n;
-        f.b = k_first ? n : k;
-        // Centroids as seen from this side of the face.
-        const Point<dim>  xk = ck.centroid, xn = cn.centroid + shift_of_n;
-        const Point<dim> &xa = k_first ? xk : xn;
-        const Point<dim> &xb = k_first ? xn : xk;
-        f.normal             = face_normal<dim>(face, xa);
-        const Tensor<1, dim> d = xb - xa;
-        f.distance             = d.norm();
-        f.direction            = d / f.distance;
-        f.area                 = face->measure();
-        interior_faces.push_back(f);
-      };
+      const Cell &ck = cells[k], &cn = cells[n];
+      // Record once: from a when both are owned, else from the owned side.
+      const bool k_first = ck.iterator->id() < cn.iterator->id();
+      if (cn.owned && !k_first)
+        return;
+      InteriorFace f;
+      f.a = k_first ? k : n;
+      f.b = k_first ? n : k;
+      // Centroids as seen from this side of the face.
+      const Point<dim>  xk = ck.centroid, xn = cn.centroid + shift_of_n;
+      const Point<dim> &xa   = k_first ? xk : xn;
+      const Point<dim> &xb   = k_first ? xn : xk;
+      f.normal               = face_normal<dim>(face, xa);
+      const Tensor<1, dim> d = xb - xa;
+      f.distance             = d.norm();
+      f.direction            = d / f.distance;
+      f.area                 = face->measure();
+      interior_faces.push_back(f);
+    };
 
     for (unsigned int k = 0; k < cells.size(); ++k)
       {
@@ -164,15 +164,19 @@ namespace Sable
           {
             if (cell->has_periodic_neighbor(f))
               {
-                const auto   other = cell->periodic_neighbor(f);
-                const auto   face  = cell->face(f);
-                const auto   nface = other->face(cell->periodic_neighbor_face_no(f));
-                const auto   n     = face_normal<dim>(face, cells[k].centroid);
+                const auto other = cell->periodic_neighbor(f);
+                const auto face  = cell->face(f);
+                const auto nface =
+                  other->face(cell->periodic_neighbor_face_no(f));
+                const auto n = face_normal<dim>(face, cells[k].centroid);
                 const Tensor<1, dim> shift =
                   ((face->center() - nface->center()) * n) * n;
-                if (cell->periodic_neighbor_is_coarser(f) || !other->has_children())
-                  add_interface(
-                    k, local_index[other->active_cell_index()], face, shift);
+                if (cell->periodic_neighbor_is_coarser(f) ||
+                    !other->has_children())
+                  add_interface(k,
+                                local_index[other->active_cell_index()],
+                                face,
+                                shift);
                 else
                   for (unsigned int s = 0; s < face->n_children(); ++s)
                     add_interface(

@@ -77,13 +77,13 @@ namespace Sable
   BoundaryConditions<dim>::parse_parameters(ParameterHandler &prm)
   {
     prm.enter_subsection("Boundary conditions");
-    open_ids              = parse_ids(prm.get("Open boundaries"),
+    open_ids     = parse_ids(prm.get("Open boundaries"),
                          "Boundary conditions/Open boundaries");
-    inflow_ids            = parse_ids(prm.get("Inflow boundaries"),
+    inflow_ids   = parse_ids(prm.get("Inflow boundaries"),
                            "Boundary conditions/Inflow boundaries");
-    no_slip_ids           = parse_ids(prm.get("No slip boundaries"),
+    no_slip_ids  = parse_ids(prm.get("No slip boundaries"),
                             "Boundary conditions/No slip boundaries");
-    rotating_ids          = parse_ids(prm.get("Rotating boundaries"),
+    rotating_ids = parse_ids(prm.get("Rotating boundaries"),
                              "Boundary conditions/Rotating boundaries");
     wall_friction_coefficients.clear();
     for (const auto &entry :

@@ -174,8 +174,8 @@ namespace Sable
       void
       parse_parameters(ParameterHandler &prm) override
       {
-        mu = std::sin(prm.get_double("Angle of internal friction") * M_PI /
-                      180);
+        mu =
+          std::sin(prm.get_double("Angle of internal friction") * M_PI / 180);
       }
       double
       coefficient(double, double, double, double) const override

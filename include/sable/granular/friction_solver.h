@@ -121,15 +121,15 @@ namespace Sable
                   const std::vector<double>       &pressure,
                   const std::vector<double>       &distance);
 
-    RunParameters                        run;
-    const BoundaryConditions<dim>       *bc = nullptr;
-    std::unique_ptr<FrictionModel<dim>>  model;
-    std::string                          model_name;
-    bool                                 bulk = false, wall = false;
-    double                               delta           = 1e-3;
-    unsigned int                         max_passes      = 30;
-    double                               slip_tolerance  = 1e-3;
-    double                               linear_tolerance = 1e-8;
+    RunParameters                             run;
+    const BoundaryConditions<dim>            *bc = nullptr;
+    std::unique_ptr<FrictionModel<dim>>       model;
+    std::string                               model_name;
+    bool                                      bulk = false, wall = false;
+    double                                    delta            = 1e-3;
+    unsigned int                              max_passes       = 30;
+    double                                    slip_tolerance   = 1e-3;
+    double                                    linear_tolerance = 1e-8;
     dealii::TrilinosWrappers::SparsityPattern sparsity;
     dealii::TrilinosWrappers::SparseMatrix    matrix;
     /** Whether each interior and boundary face slipped in the last step

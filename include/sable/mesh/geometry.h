@@ -109,8 +109,8 @@ namespace Sable
   private:
     std::vector<unsigned int> open_ids, inflow_ids, no_slip_ids, rotating_ids;
     std::map<unsigned int, double> wall_friction_coefficients;
-    double                    angular_velocity = 0;
-    dealii::Point<dim>        rotation_center;
+    double                         angular_velocity = 0;
+    dealii::Point<dim>             rotation_center;
   };
 } // namespace Sable
 
