@@ -306,10 +306,20 @@ namespace Sable
         for (unsigned int d = 0; d < dim; ++d)
           rhs[d].compress(VectorOperation::insert);
 
-        TrilinosWrappers::PreconditionAMG                 amg;
-        TrilinosWrappers::PreconditionAMG::AdditionalData data;
-        data.elliptic = true;
-        amg.initialize(matrix, data);
+        // The hierarchy of the first pass preconditions the later ones (the
+        // matrices differ only in the coefficients of the faces that changed
+        // state); it is rebuilt when CG fails with it.
+        bool fresh = false;
+        auto build = [&]() {
+          amg_matrix.copy_from(matrix);
+          amg = std::make_unique<TrilinosWrappers::PreconditionAMG>();
+          TrilinosWrappers::PreconditionAMG::AdditionalData data;
+          data.elliptic = true;
+          amg->initialize(amg_matrix, data);
+          fresh = true;
+        };
+        if (pass == 0)
+          build();
 
         for (unsigned int d = 0; d < dim; ++d)
           {
@@ -317,23 +327,30 @@ namespace Sable
               if (cells[c].owned)
                 x[cells[c].dof] = velocity[c][d];
             x.compress(VectorOperation::insert);
+            const TrilinosWrappers::MPI::Vector     start(x);
             SolverControl                           control(1000,
                                   std::max(linear_tolerance * rhs[d].l2_norm(),
                                            1e-300));
             SolverCG<TrilinosWrappers::MPI::Vector> cg(control);
-            try
+            for (;;)
               {
-                cg.solve(matrix, x, rhs[d], amg);
-              }
-            catch (const SolverControl::NoConvergence &e)
-              {
-                AssertThrow(false,
-                            ExcMessage(
-                              "The friction solve did not converge: CG "
-                              "residual " +
-                              std::to_string(e.last_residual) + " after " +
-                              std::to_string(e.last_step) +
-                              " iterations. The run stops."));
+                try
+                  {
+                    cg.solve(matrix, x, rhs[d], *amg);
+                    break;
+                  }
+                catch (const SolverControl::NoConvergence &e)
+                  {
+                    AssertThrow(!fresh,
+                                ExcMessage(
+                                  "The friction solve did not converge: CG "
+                                  "residual " +
+                                  std::to_string(e.last_residual) + " after " +
+                                  std::to_string(e.last_step) +
+                                  " iterations. The run stops."));
+                    x = start;
+                    build();
+                  }
               }
             result.linear_iterations += control.last_step();
             for (unsigned int c = 0; c < n; ++c)

@@ -132,6 +132,9 @@ namespace Sable
     double                                    linear_tolerance = 1e-8;
     dealii::TrilinosWrappers::SparsityPattern sparsity;
     dealii::TrilinosWrappers::SparseMatrix    matrix;
+    /** The AMG hierarchy of the current step and the matrix it was built on. */
+    std::unique_ptr<dealii::TrilinosWrappers::PreconditionAMG> amg;
+    dealii::TrilinosWrappers::SparseMatrix                     amg_matrix;
     /** Whether each interior and boundary face slipped in the last step
      * (cleared on a new mesh). */
     std::vector<char> face_slip, wall_slip;
