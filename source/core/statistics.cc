@@ -4,9 +4,18 @@
 
 #include <algorithm>
 #include <iomanip>
+#include <sstream>
 
 namespace Sable
 {
+  std::string
+  six_digits(const double x)
+  {
+    std::ostringstream s;
+    s << std::setprecision(6) << x;
+    return s.str();
+  }
+
   void
   Statistics::open(const std::string &filename)
   {

@@ -103,22 +103,7 @@ namespace Sable
   {
     if (!active())
       return;
-    sparsity.reinit(geometry.owned_dofs,
-                    geometry.owned_dofs,
-                    geometry.relevant_dofs,
-                    geometry.communicator);
-    for (const auto &c : geometry.cells)
-      if (c.owned)
-        sparsity.add(c.dof, c.dof);
-    for (const auto &f : geometry.interior_faces)
-      {
-        const auto &a = geometry.cells[f.a], &b = geometry.cells[f.b];
-        if (a.owned)
-          sparsity.add(a.dof, b.dof);
-        if (b.owned)
-          sparsity.add(b.dof, a.dof);
-      }
-    sparsity.compress();
+    geometry.make_sparsity(sparsity);
     matrix.reinit(sparsity);
     face_slip.clear();
     wall_slip.clear();
@@ -134,17 +119,18 @@ namespace Sable
                                      const std::vector<double>       &distance)
   {
     const auto  &f  = geometry.interior_faces[i];
-    const double ha = geometry.cells[f.a].h, hb = geometry.cells[f.b].h;
     const double pa = pressure[f.a], pb = pressure[f.b];
     if (std::abs(distance[i] - f.distance) > 1e-12 * f.distance)
       {
         // A free surface inside the cell without pressure: interpolate to
         // p = 0 at the surface, as the pressure correction does.
-        const bool   a_packed = pa >= pb;
-        const double d_packed = f.distance * (a_packed ? ha : hb) / (ha + hb);
+        const double d_packed =
+          geometry.distance_on_side(f, pa >= pb ? f.a : f.b);
         return std::max(pa, pb) * (distance[i] - d_packed) / distance[i];
       }
-    return (pa * hb + pb * ha) / (ha + hb);
+    // Linear between the centroids: the share of a's distance weights b.
+    const double da = geometry.distance_on_side(f, f.a);
+    return (pa * (f.distance - da) + pb * da) / f.distance;
   }
 
   template <int dim>
@@ -204,9 +190,7 @@ namespace Sable
     // The wall pressure: p_s extrapolated from the centroid with the
     // normal balance of a wall (no normal acceleration there),
     // dp/dn = rho_s phi_s g.n.
-    Tensor<1, dim> gravity;
-    for (unsigned int d = 0; d < dim; ++d)
-      gravity[d] = (1. - run.fluid_density / rho) * run.gravity[d];
+    const Tensor<1, dim> gravity = buoyant_gravity<dim>(run);
     for (unsigned int j = 0; j < nb; ++j)
       {
         const auto &f = geometry.boundary_faces[j];

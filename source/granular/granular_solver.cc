@@ -14,13 +14,9 @@ namespace Sable
   GranularSolver<dim>::initialize(const RunParameters           &run_,
                                   const BoundaryConditions<dim> &bc_)
   {
-    run = run_;
-    bc  = &bc_;
-    // The grains feel gravity less the buoyancy of a fluid at hydrostatic
-    // rest: (1 - rho_f / rho_s) g.
-    const double reduction = 1. - run.fluid_density / run.grain_density;
-    for (unsigned int d = 0; d < dim; ++d)
-      gravity[d] = reduction * run.gravity[d];
+    run     = run_;
+    bc      = &bc_;
+    gravity = buoyant_gravity<dim>(run);
   }
 
   template <int dim>
@@ -112,10 +108,10 @@ namespace Sable
           state.pressure[f.b] > load_fraction * rho * run.phi_max * g_n * cb.h;
         if (la != lb)
           {
-            const double h_loaded = la ? ca.h : cb.h;
-            const double d_loaded = f.distance * h_loaded / (ca.h + cb.h);
-            const double fill     = std::min(1., (la ? pb : pa) / run.phi_max);
-            distance[i] = d_loaded + 2. * fill * (f.distance - d_loaded);
+            const double d_loaded =
+              geometry.distance_on_side(f, la ? f.a : f.b);
+            const double fill = std::min(1., (la ? pb : pa) / run.phi_max);
+            distance[i]       = d_loaded + 2. * fill * (f.distance - d_loaded);
           }
         system.interior_transmissibility[i] =
           dt * dt * f.area * weight[i] / distance[i];

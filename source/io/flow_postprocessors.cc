@@ -1,6 +1,7 @@
 #include <deal.II/base/mpi.h>
 
 #include <sable/core/parameters.h>
+#include <sable/core/statistics.h>
 #include <sable/granular/granular_solver.h>
 #include <sable/io/postprocessor.h>
 
@@ -14,14 +15,6 @@ namespace Sable
 
   namespace
   {
-    std::string
-    six(const double x)
-    {
-      std::ostringstream s;
-      s << std::setprecision(6) << x;
-      return s.str();
-    }
-
     const char *axis_name[3] = {"x", "y", "z"};
 
     /** The unit vector "up" (against gravity) of a run. */
@@ -51,13 +44,15 @@ namespace Sable
     declare_parameters(ParameterHandler &prm)
     {
       prm.declare_entry("Lower corner",
-                        "0,0,0",
+                        "",
                         Patterns::Anything(),
-                        "Lower corner of the box, in m (dim components).");
+                        "Lower corner of the box, in m (dim components; "
+                        "empty: no lower bound).");
       prm.declare_entry("Upper corner",
-                        "1,1,1",
+                        "",
                         Patterns::Anything(),
-                        "Upper corner of the box, in m (dim components).");
+                        "Upper corner of the box, in m (dim components; "
+                        "empty: no upper bound).");
       prm.declare_entry("Maximum mean speed",
                         "-1",
                         Patterns::Double(),
@@ -158,10 +153,10 @@ namespace Sable
       AssertThrow(max_speed < 0 || ctx.state.time < check_from ||
                     last_speed <= max_speed,
                   ExcMessage("Region average: the mean speed " +
-                             six(last_speed) +
-                             " m/s at t = " + six(ctx.state.time) +
+                             six_digits(last_speed) +
+                             " m/s at t = " + six_digits(ctx.state.time) +
                              " s exceeds the bound Maximum mean speed = " +
-                             six(max_speed) + " m/s."));
+                             six_digits(max_speed) + " m/s."));
       // The velocity at the first step at or after each end of the window.
       if (!have_start && ctx.state.time >= window_start)
         {
@@ -180,12 +175,13 @@ namespace Sable
               acceleration_ok    = error <= tolerance;
               AssertThrow(acceleration_ok,
                           ExcMessage("Region average: the mean acceleration " +
-                                     six(a.norm()) +
+                                     six_digits(a.norm()) +
                                      " m/s^2 differs from "
                                      "the expected " +
-                                     six(expected.norm()) + " m/s^2 by " +
-                                     six(100 * error) + "%, more than " +
-                                     six(100 * tolerance) + "%."));
+                                     six_digits(expected.norm()) +
+                                     " m/s^2 by " + six_digits(100 * error) +
+                                     "%, more than " +
+                                     six_digits(100 * tolerance) + "%."));
             }
         }
     }
@@ -193,17 +189,17 @@ namespace Sable
     void
     summary(std::ostream &out) const override
     {
-      out << "region average: final mean speed " << six(last_speed)
-          << " m/s, largest from t = " << six(check_from) << " s "
-          << six(largest_speed) << " m/s\n";
+      out << "region average: final mean speed " << six_digits(last_speed)
+          << " m/s, largest from t = " << six_digits(check_from) << " s "
+          << six_digits(largest_speed) << " m/s\n";
       if (max_speed >= 0)
-        out << "region average: mean speed <= " << six(max_speed)
+        out << "region average: mean speed <= " << six_digits(max_speed)
             << " m/s: " << (largest_speed <= max_speed ? "yes" : "no") << '\n';
       if (check_acceleration && have_end)
-        out << "region average: acceleration " << six(measured.norm())
-            << " m/s^2, expected " << six(expected.norm()) << " within "
-            << six(100 * tolerance) << "%: " << (acceleration_ok ? "yes" : "no")
-            << '\n';
+        out << "region average: acceleration " << six_digits(measured.norm())
+            << " m/s^2, expected " << six_digits(expected.norm()) << " within "
+            << six_digits(100 * tolerance)
+            << "%: " << (acceleration_ok ? "yes" : "no") << '\n';
     }
 
   private:
@@ -292,8 +288,8 @@ namespace Sable
     void
     summary(std::ostream &out) const override
     {
-      out << "pile shape: front " << six(last_front) << " m, height "
-          << six(last_height) << " m\n";
+      out << "pile shape: front " << six_digits(last_front) << " m, height "
+          << six_digits(last_height) << " m\n";
     }
 
   private:
@@ -392,7 +388,7 @@ namespace Sable
     void
     summary(std::ostream &out) const override
     {
-      out << "surface angle: " << six(last_angle) << " degrees\n";
+      out << "surface angle: " << six_digits(last_angle) << " degrees\n";
     }
 
   private:

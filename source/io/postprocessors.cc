@@ -1,5 +1,6 @@
 #include <deal.II/base/mpi.h>
 
+#include <sable/core/statistics.h>
 #include <sable/granular/granular_solver.h>
 #include <sable/io/postprocessor.h>
 
@@ -13,14 +14,6 @@ namespace Sable
 
   namespace
   {
-    std::string
-    six(const double x)
-    {
-      std::ostringstream s;
-      s << std::setprecision(6) << x;
-      return s.str();
-    }
-
   } // namespace
 
   void
@@ -121,49 +114,51 @@ namespace Sable
       if (!enforce)
         return;
       const std::string at = " at step " + std::to_string(ctx.state.step) +
-                             ", t = " + six(ctx.state.time) + ".";
+                             ", t = " + six_digits(ctx.state.time) + ".";
       AssertThrow(excess <= packing_tol,
                   ExcMessage("Invariant violated: max phi_s / phi_max - 1 = " +
-                             six(excess) + " exceeds the packing tolerance " +
-                             six(packing_tol) + at));
+                             six_digits(excess) +
+                             " exceeds the packing tolerance " +
+                             six_digits(packing_tol) + at));
       AssertThrow(-phimin <= positive_tol,
-                  ExcMessage("Invariant violated: min phi_s = " + six(phimin) +
-                             " is below -" + six(positive_tol) + at));
+                  ExcMessage(
+                    "Invariant violated: min phi_s = " + six_digits(phimin) +
+                    " is below -" + six_digits(positive_tol) + at));
       AssertThrow(pmin >= 0,
-                  ExcMessage("Invariant violated: min p_s = " + six(pmin) +
-                             " < 0" + at));
+                  ExcMessage("Invariant violated: min p_s = " +
+                             six_digits(pmin) + " < 0" + at));
       AssertThrow(volume_error <= volume_tol,
                   ExcMessage("Invariant violated: the solid volume changed "
                              "by " +
-                             six(volume_error) +
+                             six_digits(volume_error) +
                              " (relative) beyond the boundary fluxes, more "
                              "than " +
-                             six(volume_tol) + at));
+                             six_digits(volume_tol) + at));
       AssertThrow(ctx.transport_mismatch <= transport_tol,
                   ExcMessage("Invariant violated: the transported phi_s "
                              "differs by " +
-                             six(ctx.transport_mismatch) +
+                             six_digits(ctx.transport_mismatch) +
                              " from the field the QP constrained" + at));
       AssertThrow(ctx.qp_residual <= ctx.qp_tolerance,
                   ExcMessage("Invariant violated: QP residual " +
-                             six(ctx.qp_residual) + " above " +
-                             six(ctx.qp_tolerance) + at));
+                             six_digits(ctx.qp_residual) + " above " +
+                             six_digits(ctx.qp_tolerance) + at));
     }
 
     void
     summary(std::ostream &out) const override
     {
       out << "invariants: steps checked " << steps << '\n'
-          << "invariants: max phi_s/phi_max - 1 <= " << six(packing_tol) << ": "
-          << (worst_excess <= packing_tol ? "yes" : "no") << '\n'
-          << "invariants: min phi_s >= -" << six(positive_tol) << ": "
+          << "invariants: max phi_s/phi_max - 1 <= " << six_digits(packing_tol)
+          << ": " << (worst_excess <= packing_tol ? "yes" : "no") << '\n'
+          << "invariants: min phi_s >= -" << six_digits(positive_tol) << ": "
           << (worst_negative <= positive_tol ? "yes" : "no") << '\n'
           << "invariants: min p_s >= 0: " << (min_pressure >= 0 ? "yes" : "no")
           << '\n'
-          << "invariants: solid volume error <= " << six(volume_tol) << ": "
-          << (worst_volume <= volume_tol ? "yes" : "no") << '\n'
+          << "invariants: solid volume error <= " << six_digits(volume_tol)
+          << ": " << (worst_volume <= volume_tol ? "yes" : "no") << '\n'
           << "invariants: transported phi_s = constrained phi_s within "
-          << six(transport_tol) << ": "
+          << six_digits(transport_tol) << ": "
           << (worst_transport <= transport_tol ? "yes" : "no") << '\n'
           << "invariants: QP residual below tolerance: "
           << (worst_residual <= tolerance ? "yes" : "no") << '\n';
@@ -263,20 +258,24 @@ namespace Sable
       statistics.add("max_speed", vmax);
       const std::string at = " at step " + std::to_string(ctx.state.step);
       AssertThrow(max_speed < 0 || vmax <= max_speed,
-                  ExcMessage("Packed bed: grain speed " + six(vmax) +
-                             " m/s exceeds the bound " + six(max_speed) + at));
+                  ExcMessage("Packed bed: grain speed " + six_digits(vmax) +
+                             " m/s exceeds the bound " + six_digits(max_speed) +
+                             at));
       AssertThrow(max_error < 0 || l1 <= max_error,
-                  ExcMessage("Packed bed: relative L1 error of p_s " + six(l1) +
-                             " exceeds the bound " + six(max_error) + at));
+                  ExcMessage("Packed bed: relative L1 error of p_s " +
+                             six_digits(l1) + " exceeds the bound " +
+                             six_digits(max_error) + at));
     }
 
     void
     summary(std::ostream &out) const override
     {
-      out << "packed bed: relative L1 error of p_s = " << six(l1) << '\n'
-          << "packed bed: relative max error of p_s = " << six(linf) << '\n';
+      out << "packed bed: relative L1 error of p_s = " << six_digits(l1) << '\n'
+          << "packed bed: relative max error of p_s = " << six_digits(linf)
+          << '\n';
       if (max_speed >= 0)
-        out << "packed bed: max grain speed over the run <= " << six(max_speed)
+        out << "packed bed: max grain speed over the run <= "
+            << six_digits(max_speed)
             << " m/s: " << (worst_speed <= max_speed ? "yes" : "no") << '\n';
     }
 
@@ -366,21 +365,24 @@ namespace Sable
           compared_until   = t;
           AssertThrow(error_discrete <= tol * (1 + y0),
                       ExcMessage("Free fall: the centre of mass is " +
-                                 six(error_discrete) +
+                                 six_digits(error_discrete) +
                                  " m from the discrete free fall at t = " +
-                                 six(t) + ", more than the tolerance."));
+                                 six_digits(t) + ", more than the tolerance."));
         }
     }
 
     void
     summary(std::ostream &out) const override
     {
-      out << "free fall: compared until t = " << six(compared_until) << '\n'
-          << "free fall: drop of the centre of mass = " << six(drop) << " m\n"
-          << "free fall: distance from the discrete free fall <= " << six(tol)
+      out << "free fall: compared until t = " << six_digits(compared_until)
+          << '\n'
+          << "free fall: drop of the centre of mass = " << six_digits(drop)
+          << " m\n"
+          << "free fall: distance from the discrete free fall <= "
+          << six_digits(tol)
           << " (relative): " << (worst <= tol * (1 + y0) ? "yes" : "no") << '\n'
-          << "free fall: distance from y0 - g t^2/2 = " << six(last_exact_error)
-          << " m\n";
+          << "free fall: distance from y0 - g t^2/2 = "
+          << six_digits(last_exact_error) << " m\n";
     }
 
   private:

@@ -257,6 +257,25 @@ namespace Sable
       cell_bfaces);
   }
 
+  template <int dim>
+  void
+  FiniteVolumeGeometry<dim>::make_sparsity(
+    TrilinosWrappers::SparsityPattern &sparsity) const
+  {
+    sparsity.reinit(owned_dofs, owned_dofs, relevant_dofs, communicator);
+    for (const auto &c : cells)
+      if (c.owned)
+        sparsity.add(c.dof, c.dof);
+    for (const auto &f : interior_faces)
+      {
+        if (cells[f.a].owned)
+          sparsity.add(cells[f.a].dof, cells[f.b].dof);
+        if (cells[f.b].owned)
+          sparsity.add(cells[f.b].dof, cells[f.a].dof);
+      }
+    sparsity.compress();
+  }
+
   template class FiniteVolumeGeometry<2>;
   template class FiniteVolumeGeometry<3>;
 } // namespace Sable

@@ -507,11 +507,7 @@ namespace Sable
     if (Utilities::MPI::this_mpi_process(comm) != 0)
       return;
     std::ofstream out("output");
-    auto          six = [](const double x) {
-      std::ostringstream s;
-      s << std::setprecision(6) << x;
-      return s.str();
-    };
+    const auto    six = six_digits;
     // Iteration counts as a range: the next power of four (at least 4) above
     // the maximum, so that 1 and 2 ranks, or two machines, agree.
     unsigned int bucket = 4;

@@ -12,26 +12,11 @@ namespace Sable
   QuadraticProgram<dim>::reinit(const DoFHandler<dim>           &dof_handler,
                                 const FiniteVolumeGeometry<dim> &geometry_)
   {
-    geometry     = &geometry_;
+    geometry = &geometry_;
     ++generation;
     communicator = dof_handler.get_communicator();
-    sparsity.reinit(geometry->owned_dofs,
-                    geometry->owned_dofs,
-                    geometry->relevant_dofs,
-                    communicator);
     // The couplings are exactly the faces (also across hanging faces).
-    for (const auto &c : geometry->cells)
-      if (c.owned)
-        sparsity.add(c.dof, c.dof);
-    for (const auto &f : geometry->interior_faces)
-      {
-        const auto &a = geometry->cells[f.a], &b = geometry->cells[f.b];
-        if (a.owned)
-          sparsity.add(a.dof, b.dof);
-        if (b.owned)
-          sparsity.add(b.dof, a.dof);
-      }
-    sparsity.compress();
+    geometry->make_sparsity(sparsity);
     matrix.reinit(sparsity);
     rhs.reinit(geometry->owned_dofs, communicator);
     volume_scale.reinit(geometry->owned_dofs, communicator);

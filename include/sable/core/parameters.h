@@ -49,8 +49,8 @@ namespace Sable
     // Material.
     double              grain_density  = 2500.;
     double              grain_diameter = 1e-3;
-    double              fluid_density = 0.;
-    double              phi_max       = 0.6;
+    double              fluid_density  = 0.;
+    double              phi_max        = 0.6;
     std::vector<double> gravity;
     double              gravity_magnitude = 9.81;
 
@@ -58,6 +58,20 @@ namespace Sable
     OutputFormat output_format   = OutputFormat::vtu;
     double       output_interval = 0.1;
   };
+
+  /**
+   * The gravity the grains feel: g less the buoyancy of a fluid at
+   * hydrostatic rest, (1 - rho_f / rho_s) g, in m/s^2.
+   */
+  template <int dim>
+  dealii::Tensor<1, dim>
+  buoyant_gravity(const RunParameters &run)
+  {
+    dealii::Tensor<1, dim> g;
+    for (unsigned int d = 0; d < dim; ++d)
+      g[d] = (1. - run.fluid_density / run.grain_density) * run.gravity[d];
+    return g;
+  }
 
   /**
    * Read a parameter file into @p prm and then apply the command-line

@@ -9,6 +9,13 @@
 namespace Sable
 {
   /**
+   * @p x with six significant digits: the precision of the test suite's
+   * 'output' files and of the messages that quote a measured value.
+   */
+  std::string
+  six_digits(const double x);
+
+  /**
    * One row per time step of named columns, written to a CSV file as the run
    * goes (flushed every row, so a killed run keeps its history). The columns
    * are fixed by the first row; every later row must set the same columns.

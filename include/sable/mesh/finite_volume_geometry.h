@@ -5,6 +5,7 @@
 #include <deal.II/base/point.h>
 #include <deal.II/base/tensor.h>
 #include <deal.II/dofs/dof_handler.h>
+#include <deal.II/lac/trilinos_sparsity_pattern.h>
 
 #include <sable/mesh/geometry.h>
 
@@ -65,6 +66,24 @@ namespace Sable
       /** Distance from the centroid to the face centre. */
       double distance;
     };
+
+    /**
+     * The sparsity of a cell-to-cell operator on this mesh: the diagonal and
+     * one coupling per interior face (also across hanging faces).
+     */
+    void
+    make_sparsity(dealii::TrilinosWrappers::SparsityPattern &sparsity) const;
+
+    /**
+     * The part of the centroid distance of face @p f on the side of cell
+     * @p side (f.a or f.b), split in proportion to the cells' sizes.
+     */
+    double
+    distance_on_side(const InteriorFace &f, const unsigned int side) const
+    {
+      const double ha = cells[f.a].h, hb = cells[f.b].h;
+      return f.distance * (side == f.a ? ha : hb) / (ha + hb);
+    }
 
     /** Rebuild everything for the current mesh of @p dof_handler. */
     void
