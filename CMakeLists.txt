@@ -49,6 +49,7 @@ set(SABLE_SOURCES
   source/io/postprocessors.cc
   source/io/flow_postprocessors.cc
   source/simulator/simulator.cc
+  source/simulator/checkpoint.cc
   )
 
 # A shared library, so that the self-registering plugins are never dropped.

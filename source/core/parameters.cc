@@ -57,6 +57,25 @@ namespace Sable
                         "50",
                         Patterns::Integer(1),
                         "A progress line on screen every this many steps.");
+      prm.declare_entry("Minimum time step",
+                        "1e-9",
+                        Patterns::Double(0.),
+                        "A time step below this (in s) has collapsed: the "
+                        "run ends with a message, a checkpoint and an output "
+                        "of the last good state.");
+      prm.declare_entry("Maximum step retries",
+                        "4",
+                        Patterns::Integer(0, 50),
+                        "A step that fails (a NaN or Inf in a field, a QP "
+                        "that does not converge) is repeated from the last "
+                        "good state with a smaller time step up to this many "
+                        "times; past it the run ends with a message, a "
+                        "checkpoint and an output of the last good state.");
+      prm.declare_entry("Retry time step factor",
+                        "0.25",
+                        Patterns::Double(1e-3, 0.9),
+                        "Each retry multiplies the time step by this; every "
+                        "good step after it doubles the factor back up to 1.");
     }
     prm.leave_subsection();
 
@@ -124,6 +143,14 @@ namespace Sable
     max_time_step     = prm.get_double("Maximum time step");
     cfl_number        = prm.get_double("CFL number");
     progress_interval = prm.get_integer("Progress interval");
+    min_time_step     = prm.get_double("Minimum time step");
+    max_retries       = prm.get_integer("Maximum step retries");
+    retry_factor      = prm.get_double("Retry time step factor");
+    AssertThrow(min_time_step < max_time_step,
+                ExcMessage("Time stepping/Minimum time step = " +
+                           std::to_string(min_time_step) +
+                           " must be below Maximum time step = " +
+                           std::to_string(max_time_step) + "."));
     prm.leave_subsection();
 
     prm.enter_subsection("Material");

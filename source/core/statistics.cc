@@ -3,6 +3,8 @@
 #include <sable/core/statistics.h>
 
 #include <algorithm>
+#include <cstdio>
+#include <filesystem>
 #include <iomanip>
 #include <sstream>
 
@@ -25,6 +27,64 @@ namespace Sable
     AssertThrow(file,
                 dealii::ExcMessage("Cannot write the statistics file <" +
                                    filename + ">."));
+  }
+
+  void
+  Statistics::resume(const std::string &filename, const unsigned int step)
+  {
+    if (filename.empty())
+      return;
+    std::vector<std::string> kept;
+    {
+      std::ifstream in(filename);
+      std::string   line;
+      // The header, then the rows up to and including the checkpoint's
+      // step (the first column is the step).
+      if (std::getline(in, line))
+        kept.push_back(line);
+      while (std::getline(in, line))
+        {
+          if (line.empty())
+            continue;
+          const std::string first = line.substr(0, line.find(','));
+          if (std::stod(first) > step + 0.5)
+            break;
+          kept.push_back(line);
+        }
+    }
+    std::string header;
+    for (unsigned int i = 0; i < column_names.size(); ++i)
+      header += (i ? "," : "") + column_names[i];
+    AssertThrow(kept.empty() || kept[0] == header,
+                dealii::ExcMessage(
+                  "Statistics: <" + filename +
+                  "> has other columns than the checkpoint; it belongs to "
+                  "another run. Move it away to resume."));
+    if (kept.empty())
+      kept.push_back(header);
+    const std::string tmp = filename + ".tmp";
+    {
+      std::ofstream out(tmp);
+      for (const auto &line : kept)
+        out << line << '\n';
+      AssertThrow(out,
+                  dealii::ExcMessage("Cannot write <" + tmp + ">."));
+    }
+    std::filesystem::rename(tmp, filename);
+    file.open(filename, std::ios::app);
+    AssertThrow(file,
+                dealii::ExcMessage("Cannot append to the statistics file <" +
+                                   filename + ">."));
+  }
+
+  void
+  Statistics::serialize(Archive &archive)
+  {
+    std::vector<std::pair<std::string, double>> values(last_row.begin(),
+                                                       last_row.end());
+    archive &column_names &values;
+    if (archive.loading())
+      last_row = std::map<std::string, double>(values.begin(), values.end());
   }
 
   void

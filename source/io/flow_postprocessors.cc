@@ -202,6 +202,12 @@ namespace Sable
             << "%: " << (acceleration_ok ? "yes" : "no") << '\n';
     }
 
+    void
+    serialize(Archive &archive) override
+    {
+      archive & last_speed & largest_speed & acceleration_ok & v_start & measured & t_start & have_start & have_end;
+    }
+
   private:
     Point<dim>     lower, upper;
     double         last_speed = 0, largest_speed = 0, max_speed = -1;
@@ -290,6 +296,12 @@ namespace Sable
     {
       out << "pile shape: front " << six_digits(last_front) << " m, height "
           << six_digits(last_height) << " m\n";
+    }
+
+    void
+    serialize(Archive &archive) override
+    {
+      archive & last_front & last_height;
     }
 
   private:
@@ -389,6 +401,12 @@ namespace Sable
     summary(std::ostream &out) const override
     {
       out << "surface angle: " << six_digits(last_angle) << " degrees\n";
+    }
+
+    void
+    serialize(Archive &archive) override
+    {
+      archive & last_angle;
     }
 
   private:

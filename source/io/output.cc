@@ -3,7 +3,12 @@
 
 #include <sable/io/output.h>
 
+#include <boost/archive/binary_iarchive.hpp>
+#include <boost/archive/binary_oarchive.hpp>
+#include <boost/serialization/vector.hpp>
+
 #include <fstream>
+#include <sstream>
 
 namespace Sable
 {
@@ -89,6 +94,29 @@ namespace Sable
       }
     ++counter;
     last_written = state.time;
+  }
+
+  template <int dim>
+  void
+  FieldOutput<dim>::serialize(Archive &archive)
+  {
+    archive &counter &last_written &pvd_records;
+    // XDMFEntry serialises itself through boost only.
+    std::string xdmf;
+    if (!archive.loading())
+      {
+        std::ostringstream              s;
+        boost::archive::binary_oarchive oa(s);
+        oa << xdmf_entries;
+        xdmf = s.str();
+      }
+    archive &xdmf;
+    if (archive.loading())
+      {
+        std::istringstream              s(xdmf);
+        boost::archive::binary_iarchive ia(s);
+        ia >> xdmf_entries;
+      }
   }
 
   template class FieldOutput<2>;

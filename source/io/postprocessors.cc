@@ -164,6 +164,12 @@ namespace Sable
           << (worst_residual <= tolerance ? "yes" : "no") << '\n';
     }
 
+    void
+    serialize(Archive &archive) override
+    {
+      archive & worst_excess & worst_negative & worst_volume & worst_residual & min_pressure & worst_transport & steps;
+    }
+
   private:
     double       packing_tol = 1e-6, positive_tol = 1e-12, volume_tol = 1e-12;
     double       transport_tol = 1e-12, worst_transport = 0, tolerance = 1e-6;
@@ -282,6 +288,12 @@ namespace Sable
     /** The last errors, for test programs. */
     double l1 = 0, linf = 0, speed = 0;
 
+    void
+    serialize(Archive &archive) override
+    {
+      archive & l1 & linf & speed & worst_speed;
+    }
+
   private:
     double H = 0.5, base = 0, max_speed = -1, max_error = -1;
     double worst_speed = 0;
@@ -383,6 +395,12 @@ namespace Sable
           << " (relative): " << (worst <= tol * (1 + y0) ? "yes" : "no") << '\n'
           << "free fall: distance from y0 - g t^2/2 = "
           << six_digits(last_exact_error) << " m\n";
+    }
+
+    void
+    serialize(Archive &archive) override
+    {
+      archive & y0 & y_discrete & v_discrete & error_discrete & error_exact & worst & drop & last_exact_error & compared_until;
     }
 
   private:

@@ -5,6 +5,8 @@
 
 #include <sable/mesh/finite_volume_geometry.h>
 
+#include <algorithm>
+
 namespace Sable
 {
   using namespace dealii;
@@ -111,8 +113,28 @@ namespace Sable
 
     std::vector<types::global_dof_index> dof(1);
     double                               h_local = 1e300;
+    // The cells in the order of the tree (CellId), not of the triangulation's
+    // internal indices, which depend on the refinement history: a mesh
+    // loaded from a checkpoint then gives the same matrices and sums, bit
+    // for bit, as the run that wrote it.
+    std::vector<typename DoFHandler<dim>::active_cell_iterator> sorted;
     for (const auto &cell : dof_handler.active_cell_iterators())
       if (cell->is_locally_owned() || cell->is_ghost())
+        sorted.push_back(cell);
+    std::vector<CellId> ids(sorted.size());
+    std::vector<unsigned int> order(sorted.size());
+    for (unsigned int i = 0; i < sorted.size(); ++i)
+      {
+        ids[i]   = sorted[i]->id();
+        order[i] = i;
+      }
+    std::sort(order.begin(), order.end(), [&](const unsigned int x,
+                                              const unsigned int y) {
+      return ids[x] < ids[y];
+    });
+    for (const unsigned int i : order)
+      {
+        const auto &cell = sorted[i];
         {
           cell->get_dof_indices(dof);
           Cell c;
@@ -126,6 +148,7 @@ namespace Sable
           local_index[cell->active_cell_index()] = cells.size();
           cells.push_back(c);
         }
+      }
     min_h = Utilities::MPI::min(h_local, tria.get_communicator());
 
     // Interfaces, seen from the owned cells.

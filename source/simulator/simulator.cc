@@ -1,6 +1,7 @@
 #include <deal.II/base/mpi.h>
 #include <deal.II/base/quadrature_lib.h>
 #include <deal.II/base/utilities.h>
+#include <deal.II/dofs/dof_renumbering.h>
 #include <deal.II/fe/fe_values.h>
 
 #include <sable/simulator/simulator.h>
@@ -9,6 +10,8 @@
 #include <filesystem>
 #include <fstream>
 #include <iomanip>
+#include <limits>
+#include <sstream>
 
 namespace Sable
 {
@@ -35,6 +38,7 @@ namespace Sable
     FrictionSolver<2>::declare_parameters(prm);
     AdaptiveRefinement<2>::declare_parameters(prm);
     declare_postprocessor_parameters(prm);
+    CheckpointParameters::declare_parameters(prm);
   }
 
   template <int dim>
@@ -97,6 +101,10 @@ namespace Sable
         create_solid_pressure_solver<dim>(prm, qp_parameters.fallback_name);
 
     refinement.parse_parameters(prm);
+    checkpoint_parameters.parse_parameters(prm);
+    checkpoints =
+      std::make_unique<CheckpointDirectory>(run_parameters.output_directory,
+                                            comm);
 
     prm.enter_subsection("Postprocess");
     for (const auto &name :
@@ -104,6 +112,7 @@ namespace Sable
       {
         postprocessors.push_back(
           PluginRegistry<Postprocessor<dim>>::create(name));
+        postprocessor_names.push_back(name);
         prm.enter_subsection(
           PluginRegistry<Postprocessor<dim>>::subsection_name(name));
         postprocessors.back()->parse_parameters(prm);
@@ -132,6 +141,9 @@ namespace Sable
   Simulator<dim>::rebuild()
   {
     dof_handler.distribute_dofs(fe);
+    // The DoFs in the order of the tree, independent of the refinement
+    // history (see FiniteVolumeGeometry::reinit).
+    DoFRenumbering::hierarchical(dof_handler);
     fv.reinit(dof_handler, boundary_conditions);
     exchange.reinit(fv, comm);
     qp.reinit(dof_handler, fv);
@@ -232,25 +244,18 @@ namespace Sable
         result.note = "fallback " + qp_parameters.fallback_name;
       }
     if (result.residual > qp_parameters.tolerance)
-      {
-        output.write(dof_handler, fv, state);
-        AssertThrow(false,
-                    ExcMessage(
-                      "Solid pressure: the QP did not converge at step " +
-                      std::to_string(state.step + 1) +
-                      " (t = " + std::to_string(state.time) + "): residual " +
-                      std::to_string(result.residual) + " > tolerance " +
-                      std::to_string(qp_parameters.tolerance) +
-                      (result.note.empty() ? "" : "; " + result.note) +
-                      (inflow_ids.empty() ?
-                         std::string() :
-                         ". The inflow boundaries " + inflow_ids +
-                           " may be pushing grains into a closed region that "
-                           "is already packed, which leaves the QP without a "
-                           "solution") +
-                      ". The last good state was written to the output "
-                      "directory."));
-      }
+      throw StepFailure(
+        "Solid pressure: the QP did not converge at step " +
+        std::to_string(state.step + 1) + " (t = " + six_digits(state.time) +
+        " s, dt = " + six_digits(state.dt) + " s): residual " +
+        six_digits(result.residual) + " > tolerance " +
+        six_digits(qp_parameters.tolerance) +
+        (result.note.empty() ? "" : "; " + result.note) +
+        (inflow_ids.empty() ?
+           std::string() :
+           ". The inflow boundaries " + inflow_ids +
+             " may be pushing grains into a closed region that is already "
+             "packed, which leaves the QP without a solution"));
     for (unsigned int c = 0; c < fv.cells.size(); ++c)
       if (fv.cells[c].owned)
         state.pressure[c] = pressure_vector[fv.cells[c].dof];
@@ -265,8 +270,21 @@ namespace Sable
     const double previous_volume = stats.last("solid_volume");
     {
       TimerOutput::Scope t(timer, "time step");
-      state.dt = std::min(granular.stable_time_step(fv, state, comm),
-                          run_parameters.end_time - state.time);
+      const double stable = granular.stable_time_step(fv, state, comm);
+      const double left   = run_parameters.end_time - state.time;
+      state.dt            = std::min(stable * dt_factor, left);
+      // The last step may be short; any other below the minimum means the
+      // flow (or the retries) drove dt to nothing.
+      if (state.dt < run_parameters.min_time_step &&
+          left > run_parameters.min_time_step)
+        throw StepFailure(
+          "Time stepping: the time step collapsed to " +
+          six_digits(state.dt) + " s < Minimum time step = " +
+          six_digits(run_parameters.min_time_step) + " s at step " +
+          std::to_string(state.step + 1) + " (t = " + six_digits(state.time) +
+          " s; the stable step is " + six_digits(stable) +
+          " s, the retry factor " + six_digits(dt_factor) + ")",
+          false);
       state.dt = std::max(state.dt, 1e-14 * run_parameters.max_time_step);
     }
     {
@@ -300,22 +318,32 @@ namespace Sable
         transport_mismatch =
           std::max(transport_mismatch, std::abs(state.phi[c] - promised[c]));
     transport_mismatch = Utilities::MPI::max(transport_mismatch, comm);
-    state.time += state.dt;
-    ++state.step;
+    // A test of the retries: a NaN in step N (SABLE_TEST_NAN_AT_STEP=N, on
+    // the first try only unless SABLE_TEST_NAN_ALWAYS is set).
+    if (const char *n = std::getenv("SABLE_TEST_NAN_AT_STEP"))
+      if (static_cast<long>(state.step + 1) == std::atol(n) &&
+          (step_retries == 0 || std::getenv("SABLE_TEST_NAN_ALWAYS")))
+        for (unsigned int c = 0; c < fv.cells.size(); ++c)
+          if (fv.cells[c].owned && state.phi[c] > 0)
+            {
+              state.velocity[c][0] = std::numeric_limits<double>::quiet_NaN();
+              break;
+            }
 
-    // A NaN anywhere ends the run before it is written over good output.
+    // A NaN anywhere fails the step before it reaches the output.
     bool finite = true;
     for (unsigned int c = 0; c < fv.cells.size(); ++c)
       if (fv.cells[c].owned)
         finite = finite && std::isfinite(state.phi[c]) &&
                  std::isfinite(state.velocity[c].norm()) &&
                  std::isfinite(state.pressure[c]);
-    AssertThrow(Utilities::MPI::min(finite ? 1 : 0, comm) == 1,
-                ExcMessage("A NaN or Inf appeared in phi_s, v_s or p_s at "
-                           "step " +
-                           std::to_string(state.step) +
-                           "; the run stops (the output holds the last "
-                           "good state)."));
+    if (Utilities::MPI::min(finite ? 1 : 0, comm) != 1)
+      throw StepFailure("a NaN or Inf appeared in phi_s, v_s or p_s at step " +
+                        std::to_string(state.step + 1) +
+                        " (t = " + six_digits(state.time) +
+                        " s, dt = " + six_digits(state.dt) + " s)");
+    state.time += state.dt;
+    ++state.step;
 
     double drift = 0;
     if (refinement.frequency > 0 && state.step % refinement.frequency == 0)
@@ -392,6 +420,7 @@ namespace Sable
     stats.add("inflow_volume", state.step ? granular.last_inflow() : 0.);
     stats.add("refinement_volume_drift", drift);
     stats.add("qp_transport_mismatch", state.step ? transport_mismatch : 0.);
+    stats.add("step_retries", step_retries);
     stats.add("wall_time", wall_clock.wall_time());
 
     // What entered minus what left through the boundary in this step.
@@ -420,7 +449,21 @@ namespace Sable
     if (root)
       std::filesystem::create_directories(run_parameters.output_directory);
     MPI_Barrier(comm);
-    stats.open(root ? run_parameters.output_directory + "/statistics.csv" : "");
+
+    std::string resume_from;
+    if (checkpoint_parameters.resume != ResumeMode::no)
+      {
+        resume_from = checkpoints->latest();
+        AssertThrow(!resume_from.empty() ||
+                      checkpoint_parameters.resume == ResumeMode::automatic,
+                    ExcMessage("Checkpointing/Resume computation = true, but <" +
+                               checkpoints->path() +
+                               "> holds no complete checkpoint."));
+      }
+    // A fresh run replaces the checkpoints of an earlier one once it writes
+    // its own; a killed run's incomplete ones go in any case.
+    const unsigned int removed = checkpoints->clean(
+      resume_from.empty() && checkpoint_parameters.periodic());
 
     {
       TimerOutput::Scope t(timer, "setup");
@@ -438,18 +481,31 @@ namespace Sable
                                  "are " +
                                  known + ")."));
         }
-      triangulation.refine_global(refinement.initial_global_refinement);
-      rebuild();
-      set_initial_condition();
-      for (unsigned int i = 0; i < refinement.initial_adaptive_refinement; ++i)
+      if (!resume_from.empty())
+        resume_from_checkpoint(resume_from);
+      else
         {
-          if (!refinement.mark(triangulation, fv, state, run_parameters, p_ref))
-            break;
-          triangulation.execute_coarsening_and_refinement();
+          triangulation.refine_global(refinement.initial_global_refinement);
           rebuild();
           set_initial_condition();
+          for (unsigned int i = 0; i < refinement.initial_adaptive_refinement;
+               ++i)
+            {
+              if (!refinement.mark(
+                    triangulation, fv, state, run_parameters, p_ref))
+                break;
+              triangulation.execute_coarsening_and_refinement();
+              rebuild();
+              set_initial_condition();
+            }
         }
     }
+    const std::string statistics_file =
+      root ? run_parameters.output_directory + "/statistics.csv" : "";
+    if (resume_from.empty())
+      stats.open(statistics_file);
+    else
+      stats.resume(statistics_file, state.step);
 
     pcout << "Sable: " << run_parameters.case_name << '\n'
           << "  dimension " << dim << ", "
@@ -464,16 +520,63 @@ namespace Sable
                                                  "")
           << "), St = infinity\n"
           << "  output: " << run_parameters.output_directory << std::endl;
+    if (!resume_from.empty())
+      pcout << "  resumed from " << resume_from << " at step " << state.step
+            << ", t = " << state.time << " s" << std::endl;
+    if (removed > 0)
+      pcout << "  removed " << removed
+            << " checkpoint(s) of an earlier run in " << checkpoints->path()
+            << std::endl;
 
-    stats.add("step", 0);
-    record(0., QPResult(), 0.);
-    output.write(dof_handler, fv, state);
-    next_output_time = run_parameters.output_interval;
+    if (resume_from.empty())
+      {
+        stats.add("step", 0);
+        record(0., QPResult(), 0.);
+        output.write(dof_handler, fv, state);
+        next_output_time = run_parameters.output_interval;
+      }
 
     while (state.time < run_parameters.end_time * (1 - 1e-12) &&
            state.step < run_parameters.max_steps)
       {
-        advance();
+        // The last good state, to repeat a failed step from.
+        const State<dim>  good = state;
+        std::ostringstream warm_start;
+        {
+          Archive archive(warm_start);
+          friction.serialize(archive);
+        }
+        for (step_retries = 0;; ++step_retries)
+          try
+            {
+              advance();
+              break;
+            }
+          catch (const StepFailure &failure)
+            {
+              state = good;
+              {
+                std::istringstream in(warm_start.str());
+                Archive            archive(in);
+                friction.serialize(archive);
+              }
+              if (!failure.retry || step_retries >= run_parameters.max_retries)
+                give_up(std::string(failure.what()) +
+                        (failure.retry ?
+                           " and in each of " +
+                             std::to_string(run_parameters.max_retries) +
+                             " retries with a smaller time step" :
+                           std::string()));
+              dt_factor *= run_parameters.retry_factor;
+              pcout << "  step " << state.step + 1 << " failed: "
+                    << failure.what() << "; retry "
+                    << step_retries + 1 << " of "
+                    << run_parameters.max_retries << " with dt x "
+                    << dt_factor << std::endl;
+            }
+        // Good steps earn the time step back.
+        dt_factor = std::min(1., 2 * dt_factor);
+
         if (state.step % run_parameters.progress_interval == 0)
           {
             const double elapsed = wall_clock.wall_time();
@@ -488,16 +591,60 @@ namespace Sable
                   << stats.last("qp_kkt_residual") << "  about "
                   << std::setprecision(3) << left << " s left" << std::endl;
           }
+        const bool by_steps = checkpoint_parameters.steps > 0 &&
+                              state.step % checkpoint_parameters.steps == 0;
+        // Rank 0's clock decides, so that all ranks agree.
+        const bool by_wall =
+          checkpoint_parameters.wall_seconds > 0 &&
+          Utilities::MPI::broadcast(comm,
+                                    wall_clock.wall_time() -
+                                        last_checkpoint_wall >=
+                                      checkpoint_parameters.wall_seconds,
+                                    0);
+        if (by_steps || by_wall)
+          write_checkpoint();
       }
     // The final state, unless the last step just wrote it.
     if (output.last_time() < state.time)
       output.write(dof_handler, fv, state);
+    if (checkpoint_parameters.periodic() &&
+        last_checkpoint_step != static_cast<long>(state.step))
+      write_checkpoint();
     if (run_parameters.testing)
       write_testing_output();
     pcout << "Sable: done, " << state.step << " steps to t = " << state.time
           << " s, " << output.n_outputs() << " outputs." << std::endl;
     if (!run_parameters.testing)
       timer.print_wall_time_statistics(comm);
+  }
+
+  template <int dim>
+  void
+  Simulator<dim>::give_up(const std::string &why)
+  {
+    // The state is the last good one: keep it in the output and in a
+    // checkpoint, so the run can be resumed (with a smaller Maximum time
+    // step, say) from there.
+    if (output.last_time() < state.time)
+      output.write(dof_handler, fv, state);
+    std::string where;
+    try
+      {
+        write_checkpoint();
+        where = "; a checkpoint of it is in " + checkpoints->path() +
+                " (resume with Checkpointing/Resume computation = true)";
+      }
+    catch (const std::exception &e)
+      {
+        where = "; writing its checkpoint failed too: " + std::string(e.what());
+      }
+    AssertThrow(false,
+                ExcMessage(why + ". The run stops at t = " +
+                           six_digits(state.time) + " s (step " +
+                           std::to_string(state.step) +
+                           "); the output holds this last good state" +
+                           where + "."));
+    std::abort(); // not reached
   }
 
   template <int dim>

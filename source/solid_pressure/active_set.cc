@@ -193,6 +193,13 @@ namespace Sable
       return result;
     }
 
+    void
+    clear_cache() override
+    {
+      amg.reset();
+      amg_mask.clear();
+    }
+
   private:
     unsigned int max_outer = 50;
     /** phi~ >= phi_max (1 - this) counts as packed for a cold start. */

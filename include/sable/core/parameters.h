@@ -45,6 +45,9 @@ namespace Sable
     double       max_time_step     = 1e-3;
     double       cfl_number        = 0.5;
     unsigned int progress_interval = 50;
+    double       min_time_step     = 1e-9;
+    unsigned int max_retries       = 4;
+    double       retry_factor      = 0.25;
 
     // Material.
     double              grain_density  = 2500.;

@@ -1,6 +1,8 @@
 #ifndef sable_core_statistics_h
 #define sable_core_statistics_h
 
+#include <sable/core/archive.h>
+
 #include <fstream>
 #include <map>
 #include <string>
@@ -26,6 +28,19 @@ namespace Sable
     /** Open @p filename for writing (rank 0 only; others pass ""). */
     void
     open(const std::string &filename);
+
+    /**
+     * Continue @p filename after a restart from the checkpoint of step
+     * @p step (rank 0 only; others pass ""): the rows written after it (by
+     * the run that was interrupted) are dropped, atomically, and new rows
+     * are appended. Call after serialize() has loaded the columns.
+     */
+    void
+    resume(const std::string &filename, const unsigned int step);
+
+    /** Save or load the columns and the last row (bit for bit). */
+    void
+    serialize(Archive &archive);
 
     /** Set a value of the current row. */
     void

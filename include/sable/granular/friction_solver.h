@@ -8,6 +8,7 @@
 #include <deal.II/lac/trilinos_sparsity_pattern.h>
 #include <deal.II/lac/trilinos_vector.h>
 
+#include <sable/core/archive.h>
 #include <sable/core/parameters.h>
 #include <sable/mesh/finite_volume_geometry.h>
 #include <sable/mesh/geometry.h>
@@ -109,6 +110,17 @@ namespace Sable
           const std::vector<double>           &distance,
           const double                         dt,
           std::vector<dealii::Tensor<1, dim>> &velocity);
+
+    /**
+     * Save or load the warm start: the stick/slip sets and slip rates of the
+     * last step. They are meaningful on the same mesh and partition only
+     * (apply() starts afresh when the face counts differ).
+     */
+    void
+    serialize(Archive &archive)
+    {
+      archive &face_slip &wall_slip &face_rate &wall_rate;
+    }
 
   private:
     /**

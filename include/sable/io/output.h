@@ -4,6 +4,7 @@
 #include <deal.II/base/data_out_base.h>
 #include <deal.II/dofs/dof_handler.h>
 
+#include <sable/core/archive.h>
 #include <sable/core/parameters.h>
 #include <sable/core/state.h>
 #include <sable/mesh/finite_volume_geometry.h>
@@ -46,6 +47,14 @@ namespace Sable
     {
       return counter;
     }
+
+    /**
+     * Save or load the output counter and the index records, so that a
+     * restarted run numbers its files on and keeps the earlier ones in its
+     * .pvd or .xdmf index.
+     */
+    void
+    serialize(Archive &archive);
 
   private:
     std::string                                 directory;

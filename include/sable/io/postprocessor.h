@@ -3,6 +3,7 @@
 
 #include <deal.II/base/parameter_handler.h>
 
+#include <sable/core/archive.h>
 #include <sable/core/parameters.h>
 #include <sable/core/plugin_registry.h>
 #include <sable/core/state.h>
@@ -58,6 +59,14 @@ namespace Sable
     /** The summary, six significant digits, no timings or paths. */
     virtual void
     summary(std::ostream &out) const = 0;
+
+    /**
+     * Save or load the running state (worst values so far, windows, last
+     * measurements) for a checkpoint, so that a restarted run reports what
+     * an uninterrupted one would.
+     */
+    virtual void
+    serialize(Archive &archive) = 0;
   };
 
   /** Declare "Postprocess": the list of postprocessors and each one. */

@@ -8,6 +8,7 @@
 #include <deal.II/dofs/dof_handler.h>
 #include <deal.II/fe/fe_dgq.h>
 
+#include <sable/core/archive.h>
 #include <sable/core/parameters.h>
 #include <sable/core/state.h>
 #include <sable/core/statistics.h>
@@ -19,14 +20,34 @@
 #include <sable/mesh/geometry.h>
 #include <sable/mesh/ghost_exchange.h>
 #include <sable/mesh/refinement.h>
+#include <sable/simulator/checkpoint.h>
 #include <sable/solid_pressure/qp.h>
 #include <sable/solid_pressure/solver.h>
 
 #include <memory>
+#include <stdexcept>
 #include <vector>
 
 namespace Sable
 {
+  /**
+   * A step that failed and may be repeated from the last good state with a
+   * smaller time step (a NaN or Inf in a field, a QP that did not converge),
+   * or not (a collapsed time step: @p retry false).
+   */
+  class StepFailure : public std::runtime_error
+  {
+  public:
+    /** The failure, in words, and whether a smaller dt may help. */
+    StepFailure(const std::string &what, const bool retry = true)
+      : std::runtime_error(what)
+      , retry(retry)
+    {}
+
+    /** Whether repeating the step with a smaller time step may help. */
+    bool retry;
+  };
+
   /**
    * The time loop. Owns the mesh and the state and calls each concern in
    * order; advance() is one step: time step, granular predictor,
@@ -60,8 +81,28 @@ namespace Sable
     rebuild();
     void
     set_initial_condition();
+    /**
+     * One step with dt = (the stable step) * dt_factor. Throws StepFailure
+     * with the state unchanged in its fields or not: run() restores it.
+     */
     void
     advance();
+    /**
+     * Write a checkpoint of the current state: the mesh with the fields
+     * through p4est, the run data (time, dt, statistics, output index,
+     * postprocessors) and each rank's solver warm start (checkpoint.cc).
+     */
+    void
+    write_checkpoint();
+    /** Load the mesh and the state from the checkpoint in @p directory. */
+    void
+    resume_from_checkpoint(const std::string &directory);
+    /** Save or load what the run needs beyond the mesh and fields. */
+    void
+    serialize_run(Archive &archive);
+    /** End the run after a failure that retries did not mend. */
+    [[noreturn]] void
+    give_up(const std::string &why);
     QPResult
     solve_solid_pressure();
     void
@@ -100,6 +141,19 @@ namespace Sable
     std::vector<std::unique_ptr<Postprocessor<dim>>> postprocessors;
     FieldOutput<dim>                                 output;
     Statistics                                       stats;
+    std::vector<std::string>                         postprocessor_names;
+
+    CheckpointParameters                 checkpoint_parameters;
+    std::unique_ptr<CheckpointDirectory> checkpoints;
+    unsigned int                         checkpoints_written  = 0;
+    unsigned int                         saved_ranks          = 0;
+    double                               last_checkpoint_wall = 0;
+    /** Step of the last checkpoint written or resumed from (-1: none). */
+    long last_checkpoint_step = -1;
+    /** The time step factor after failed steps (1: none). */
+    double dt_factor = 1;
+    /** Retries of the current step. */
+    unsigned int step_retries = 0;
 
     /** The inflow boundary ids, for messages. */
     std::string         inflow_ids;

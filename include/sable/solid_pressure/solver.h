@@ -35,6 +35,15 @@ namespace Sable
     solve(const QuadraticProgram<dim>           &qp,
           dealii::TrilinosWrappers::MPI::Vector &p) = 0;
 
+    /**
+     * Forget what is cached between steps (a preconditioner hierarchy). At a
+     * checkpoint the run does this, so that it continues from exactly the
+     * data a restart from that checkpoint has.
+     */
+    virtual void
+    clear_cache()
+    {}
+
     /** One line for the banner: what the solver is and where it runs. */
     virtual std::string
     describe() const = 0;
