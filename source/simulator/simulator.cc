@@ -283,7 +283,9 @@ namespace Sable
           six_digits(run_parameters.min_time_step) + " s at step " +
           std::to_string(state.step + 1) + " (t = " + six_digits(state.time) +
           " s; the stable step is " + six_digits(stable) +
-          " s, the retry factor " + six_digits(dt_factor) + ")",
+          " s, the retry factor " + six_digits(dt_factor) + ")" +
+            (last_failure.empty() ? std::string() :
+                                    "; the last failed step: " + last_failure),
           false);
       state.dt = std::max(state.dt, 1e-14 * run_parameters.max_time_step);
     }
@@ -568,6 +570,7 @@ namespace Sable
                              " retries with a smaller time step" :
                            std::string()));
               dt_factor *= run_parameters.retry_factor;
+              last_failure = failure.what();
               pcout << "  step " << state.step + 1 << " failed: "
                     << failure.what() << "; retry "
                     << step_retries + 1 << " of "

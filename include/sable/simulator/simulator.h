@@ -152,6 +152,8 @@ namespace Sable
     long last_checkpoint_step = -1;
     /** The time step factor after failed steps (1: none). */
     double dt_factor = 1;
+    /** What made the last failed step fail (for the final message). */
+    std::string last_failure;
     /** Retries of the current step. */
     unsigned int step_retries = 0;
 

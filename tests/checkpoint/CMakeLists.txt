@@ -1,0 +1,22 @@
+# Checkpoint/restart and failed steps: scripts that run Sable several times
+# and compare (restart.sh, faults.sh; each says what it checks).
+set(_dir ${CMAKE_CURRENT_SOURCE_DIR})
+set(_collapse ${_dir}/collapse_restart.prm)
+set(_packing ${CMAKE_SOURCE_DIR}/tests/granular/column_packing.prm)
+
+function(sable_script_test _name _script)
+  add_test(NAME checkpoint.${_name}
+    COMMAND bash ${_dir}/${_script} $<TARGET_FILE:sable-bin> ${ARGN})
+  set_tests_properties(checkpoint.${_name} PROPERTIES LABELS fast
+    PASS_REGULAR_EXPRESSION "resumed run identical|resumed on 1 rank|OK: "
+    FAIL_REGULAR_EXPRESSION "FAIL: ")
+endfunction()
+
+sable_script_test(restart_kill_in_write.mpirun=1 restart.sh ${_collapse} 1 kill-in-write)
+sable_script_test(restart_kill_in_write.mpirun=2 restart.sh ${_collapse} 2 kill-in-write)
+sable_script_test(restart_kill_anytime restart.sh ${_collapse} 1 kill-anytime)
+sable_script_test(restart_other_ranks restart.sh ${_collapse} 2 other-ranks)
+sable_script_test(fault_nan_once faults.sh ${_packing} nan-once)
+sable_script_test(fault_nan_always faults.sh ${_packing} nan-always)
+sable_script_test(fault_dt_collapse faults.sh ${_packing} collapse)
+sable_script_test(fault_qp faults.sh ${_packing} qp)
