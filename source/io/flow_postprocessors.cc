@@ -6,6 +6,7 @@
 #include <sable/io/postprocessor.h>
 
 #include <cmath>
+#include <fstream>
 #include <iomanip>
 #include <sstream>
 
@@ -244,6 +245,17 @@ namespace Sable
                         "0",
                         Patterns::Integer(0, 2),
                         "The axis along which the front advances.");
+      prm.declare_entry("Profile stations",
+                        "0",
+                        Patterns::Integer(0, 100000),
+                        "If positive, the deposit profile A(x) = integral of "
+                        "phi_s/phi_max over the cross-section at x (a height "
+                        "in m in 2D, an area in m^2 in 3D) at this many "
+                        "equidistant stations along the front axis, written "
+                        "at the end of the run to height_profile.csv in the "
+                        "output directory (exact on axis-aligned cells; for "
+                        "refinement studies, as it does not depend on the "
+                        "mesh).");
     }
 
     void
@@ -251,6 +263,7 @@ namespace Sable
     {
       threshold = prm.get_double("Threshold");
       axis      = prm.get_integer("Front axis");
+      stations  = prm.get_integer("Profile stations");
       AssertThrow(axis < dim,
                   ExcMessage("Postprocess/Pile shape/Front axis must be "
                              "below the dimension."));
@@ -289,6 +302,24 @@ namespace Sable
       statistics.add("kinetic_energy", energy);
       last_front  = front;
       last_height = height;
+      if (stations > 0)
+        measure_profile(ctx);
+    }
+
+    void
+    end_of_run(const StepContext<dim> &ctx) override
+    {
+      if (stations == 0 || Utilities::MPI::this_mpi_process(
+                             ctx.geometry.communicator) != 0)
+        return;
+      const std::string name =
+        ctx.run.output_directory + "/height_profile.csv";
+      std::ofstream out(name);
+      out << "x,profile\n" << std::setprecision(10);
+      for (unsigned int i = 0; i < stations; ++i)
+        out << x0 + (i + 0.5) * (x1 - x0) / stations << ',' << profile[i]
+            << '\n';
+      AssertThrow(out, ExcMessage("Pile shape: cannot write <" + name + ">."));
     }
 
     void
@@ -301,13 +332,66 @@ namespace Sable
     void
     serialize(Archive &archive) override
     {
-      archive & last_front & last_height;
+      archive & last_front & last_height & x0 & x1 & profile;
     }
 
   private:
-    double       threshold  = 0.5;
-    unsigned int axis       = 0;
-    double       last_front = 0, last_height = 0;
+    /**
+     * A(x) at the station midpoints: each cell spreads its solid volume
+     * (over phi_max) evenly over its extent along the axis.
+     */
+    void
+    measure_profile(const StepContext<dim> &ctx)
+    {
+      const auto    &cells = ctx.geometry.cells;
+      const MPI_Comm comm  = ctx.geometry.communicator;
+      double         lo = 1e300, hi = -1e300;
+      for (const auto &c : cells)
+        if (c.owned)
+          for (const unsigned int v : c.iterator->vertex_indices())
+            {
+              lo = std::min(lo, c.iterator->vertex(v)[axis]);
+              hi = std::max(hi, c.iterator->vertex(v)[axis]);
+            }
+      x0 = Utilities::MPI::min(lo, comm);
+      x1 = Utilities::MPI::max(hi, comm);
+      profile.assign(stations, 0.);
+      const double dx = (x1 - x0) / stations;
+      for (unsigned int k = 0; k < cells.size(); ++k)
+        if (cells[k].owned && ctx.state.phi[k] > 0)
+          {
+            double a = 1e300, b = -1e300;
+            for (const unsigned int v : cells[k].iterator->vertex_indices())
+              {
+                a = std::min(a, cells[k].iterator->vertex(v)[axis]);
+                b = std::max(b, cells[k].iterator->vertex(v)[axis]);
+              }
+            const double per_length =
+              ctx.state.phi[k] / ctx.run.phi_max * cells[k].volume / (b - a);
+            const int first = std::max(0, int(std::ceil((a - x0) / dx - 0.5)));
+            const int last  = std::min(int(stations) - 1,
+                                      int(std::floor((b - x0) / dx - 0.5)));
+            // Stations on a cell edge count half to each side.
+            for (int i = first; i <= last; ++i)
+              {
+                const double x = x0 + (i + 0.5) * dx;
+                profile[i] += per_length * (x == a || x == b ? 0.5 : 1.);
+              }
+          }
+      MPI_Allreduce(MPI_IN_PLACE,
+                    profile.data(),
+                    stations,
+                    MPI_DOUBLE,
+                    MPI_SUM,
+                    comm);
+    }
+
+    double              threshold  = 0.5;
+    unsigned int        axis       = 0;
+    unsigned int        stations   = 0;
+    double              x0 = 0, x1 = 1;
+    std::vector<double> profile;
+    double              last_front = 0, last_height = 0;
   };
 
   /**

@@ -613,6 +613,21 @@ namespace Sable
     if (checkpoint_parameters.periodic() &&
         last_checkpoint_step != static_cast<long>(state.step))
       write_checkpoint();
+    {
+      const double           volume = stats.last("solid_volume");
+      const StepContext<dim> ctx{fv,
+                                 state,
+                                 run_parameters,
+                                 p_ref,
+                                 volume,
+                                 volume,
+                                 0.,
+                                 stats.last("qp_kkt_residual"),
+                                 qp_parameters.tolerance,
+                                 stats.last("qp_transport_mismatch")};
+      for (auto &p : postprocessors)
+        p->end_of_run(ctx);
+    }
     if (run_parameters.testing)
       write_testing_output();
     pcout << "Sable: done, " << state.step << " steps to t = " << state.time

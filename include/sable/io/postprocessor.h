@@ -67,6 +67,16 @@ namespace Sable
      */
     virtual void
     serialize(Archive &archive) = 0;
+
+    /**
+     * Called once when the run reaches its end (not when it fails): write
+     * files that describe the final state. Most postprocessors have none.
+     */
+    virtual void
+    end_of_run(const StepContext<dim> &context)
+    {
+      (void)context;
+    }
   };
 
   /** Declare "Postprocess": the list of postprocessors and each one. */
