@@ -36,3 +36,15 @@ foreach(_case inclined janssen collapse silo drum)
   set_tests_properties(validation.${_case} PROPERTIES
     LABELS validation TIMEOUT 36000)
 endforeach()
+
+# The adaptive-refinement study (long: not in CI): writes
+# doc/refinement-study.md and fails when adaptive refinement does not reach
+# the finest uniform run's error with fewer cells.
+foreach(_case packed-bed collapse)
+  add_test(NAME validation.refinement_${_case}
+    COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/contrib/refinement_study.py
+            ${_case} --sable $<TARGET_FILE:sable-bin>
+            --runs ${CMAKE_BINARY_DIR}/refinement-runs)
+  set_tests_properties(validation.refinement_${_case} PROPERTIES
+    LABELS validation TIMEOUT 36000)
+endforeach()

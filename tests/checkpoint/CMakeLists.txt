@@ -16,6 +16,7 @@ sable_script_test(restart_kill_in_write.mpirun=1 restart.sh ${_collapse} 1 kill-
 sable_script_test(restart_kill_in_write.mpirun=2 restart.sh ${_collapse} 2 kill-in-write)
 sable_script_test(restart_kill_anytime restart.sh ${_collapse} 1 kill-anytime)
 sable_script_test(restart_other_ranks restart.sh ${_collapse} 2 other-ranks)
+sable_script_test(restart_wall_time restart.sh ${_collapse} 1 wall-time)
 sable_script_test(fault_nan_once faults.sh ${_packing} nan-once)
 sable_script_test(fault_nan_always faults.sh ${_packing} nan-always)
 sable_script_test(fault_dt_collapse faults.sh ${_packing} collapse)

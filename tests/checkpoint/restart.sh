@@ -7,6 +7,8 @@
 #   kill-anytime   the same with kill -9 from outside at an arbitrary moment.
 #   other-ranks    a checkpoint written on RANKS ranks resumed on 1: it must
 #                  run to the end (the friction warm start is dropped).
+#   wall-time      checkpoints by wall time only (every 0.05 s): some are
+#                  written before the end, and only the newest two are kept.
 set -u
 sable=$1 prm=$2 ranks=$3 mode=$4
 work=$(mktemp -d "${TMPDIR:-/tmp}/sable-restart.XXXXXX")
@@ -24,6 +26,19 @@ import csv, sys
 rows = list(csv.reader(open(sys.argv[1])))
 i = rows[0].index("wall_time")
 for r in rows: print(",".join(r[:i] + r[i + 1:]))' "$1"; }
+
+if [ "$mode" = wall-time ]; then
+  run "$work/wall" "$ranks" --set "Checkpointing/Steps between checkpoints=0" \
+    --set "Checkpointing/Wall time between checkpoints=0.05" ||
+    fail "the run with wall-time checkpoints failed"
+  n=$(grep -c "checkpoint: run/checkpoints/step-" "$work/wall/log")
+  kept=$(ls "$work/wall/run/checkpoints" | tr '\n' ' ')
+  [ "$n" -ge 3 ] || fail "only $n checkpoint(s) written"
+  [ "$(ls "$work/wall/run/checkpoints" | wc -l)" = 2 ] || fail "kept: $kept"
+  [ -d "$work/wall/run/checkpoints/step-000100" ] || fail "no final checkpoint: $kept"
+  echo "OK: $n checkpoints by wall time, kept $kept"
+  exit 0
+fi
 
 run "$work/whole" "$ranks" || fail "the uninterrupted run failed"
 
