@@ -172,6 +172,10 @@ main(int argc, char **argv)
       unsigned int cg_iterations = 0;
       const double t_poisson     = timed(comm, [&] {
         qp.assemble_masked(mask, masked);
+        // Scaled to entries of order one, as the active-set solver does.
+        const double scale = 1. / qp.diagonal.linfty_norm();
+        masked *= scale;
+        rhs *= scale;
         TrilinosWrappers::PreconditionAMG                 amg;
         TrilinosWrappers::PreconditionAMG::AdditionalData data;
         data.elliptic = true;

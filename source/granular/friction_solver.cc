@@ -299,6 +299,12 @@ namespace Sable
           amg = std::make_unique<TrilinosWrappers::PreconditionAMG>();
           TrilinosWrappers::PreconditionAMG::AdditionalData data;
           data.elliptic = true;
+          // The stick coefficients are 1e3-1e5 times the mass terms: a
+          // high-contrast operator, whose weak couplings ML's default
+          // threshold (1e-4) aggregates across. At 0.05 (0.01-0.2 alike)
+          // the column collapse at 8192 cells needs 2.7x fewer CG
+          // iterations (14852 against 40842 in 30 steps).
+          data.aggregation_threshold = 0.05;
           amg->initialize(amg_matrix, data);
           fresh = true;
         };
