@@ -1,4 +1,5 @@
 #include <deal.II/base/mpi.h>
+#include <deal.II/base/timer.h>
 #include <deal.II/lac/solver_cg.h>
 #include <deal.II/lac/solver_control.h>
 
@@ -143,6 +144,7 @@ namespace Sable
                              const double                     dt,
                              std::vector<Tensor<1, dim>>     &velocity)
   {
+    const Timer clock;
     FrictionResult result;
     if (!active())
       return result;
@@ -400,6 +402,7 @@ namespace Sable
       }
     result.linear_iterations =
       Utilities::MPI::max(result.linear_iterations, comm);
+    result.wall_time = Utilities::MPI::max(clock.wall_time(), comm);
     return result;
   }
 

@@ -289,16 +289,20 @@ namespace Sable
           false);
       state.dt = std::max(state.dt, 1e-14 * run_parameters.max_time_step);
     }
+    Timer phase;
     {
       TimerOutput::Scope t(timer, "granular predictor");
       granular.predict(fv, exchange, state, state.dt, pressure_system);
     }
+    step_times.transport = phase.wall_time();
     QPResult qp_result;
+    phase.restart();
     {
       TimerOutput::Scope t(timer, "solid pressure QP");
       qp.assemble(pressure_system);
       qp_result = solve_solid_pressure();
     }
+    step_times.qp = phase.wall_time();
     // What the QP promises for phi^{n+1}: phi~ - (A p) / V, to be compared
     // with the field that the transport really produces.
     std::vector<double> promised(fv.cells.size(), 0.);
@@ -310,10 +314,13 @@ namespace Sable
           promised[c] = pressure_system.predicted_phi[c] -
                         Ap[fv.cells[c].dof] / fv.cells[c].volume;
     }
+    phase.restart();
     {
       TimerOutput::Scope t(timer, "correction and transport");
       granular.correct(fv, exchange, state.dt, state);
     }
+    step_times.friction = granular.last_friction().wall_time;
+    step_times.transport += phase.wall_time() - step_times.friction;
     transport_mismatch = 0;
     for (unsigned int c = 0; c < fv.cells.size(); ++c)
       if (fv.cells[c].owned)
@@ -423,6 +430,9 @@ namespace Sable
     stats.add("refinement_volume_drift", drift);
     stats.add("qp_transport_mismatch", state.step ? transport_mismatch : 0.);
     stats.add("step_retries", step_retries);
+    stats.add("time_transport", state.step ? step_times.transport : 0.);
+    stats.add("time_qp", state.step ? step_times.qp : 0.);
+    stats.add("time_friction", state.step ? step_times.friction : 0.);
     stats.add("wall_time", wall_clock.wall_time());
 
     // What entered minus what left through the boundary in this step.

@@ -2,8 +2,8 @@
 # Checkpoint/restart checks. Usage: restart.sh SABLE PRM RANKS MODE
 #   kill-in-write  the run dies (SIGKILL) while writing its 3rd checkpoint;
 #                  the two before it must be intact, and the run resumed from
-#                  the newest must end with the statistics (all but
-#                  wall_time) and the test output of an uninterrupted run.
+#                  the newest must end with the statistics (all but the
+#                  timings) and the test output of an uninterrupted run.
 #   kill-anytime   the same with kill -9 from outside at an arbitrary moment.
 #   other-ranks    a checkpoint written on RANKS ranks resumed on 1: it must
 #                  run to the end (the friction warm start is dropped).
@@ -20,12 +20,14 @@ run() { # dir ranks [sable args...]
      >> log 2>&1)
 }
 fail() { echo "FAIL: $*"; for l in "$work"/*/log; do echo "== $l"; tail -20 "$l"; done; exit 1; }
-# Statistics without the wall-time column (the only one that may differ).
+# Statistics without the timings (wall_time, time_*: the only columns that
+# may differ).
 strip() { /usr/bin/python3 -c '
 import csv, sys
 rows = list(csv.reader(open(sys.argv[1])))
-i = rows[0].index("wall_time")
-for r in rows: print(",".join(r[:i] + r[i + 1:]))' "$1"; }
+keep = [i for i, c in enumerate(rows[0])
+        if c != "wall_time" and not c.startswith("time_")]
+for r in rows: print(",".join(r[i] for i in keep))' "$1"; }
 
 if [ "$mode" = wall-time ]; then
   run "$work/wall" "$ranks" --set "Checkpointing/Steps between checkpoints=0" \

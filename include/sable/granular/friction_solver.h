@@ -33,6 +33,8 @@ namespace Sable
      * mu p_s |f| after the last pass (at most 1 when the passes converged).
      */
     double stress_ratio = 0;
+    /** Wall time of the friction step, in s (max over the ranks). */
+    double wall_time = 0;
   };
 
   /**

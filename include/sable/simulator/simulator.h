@@ -154,6 +154,11 @@ namespace Sable
     double dt_factor = 1;
     /** What made the last failed step fail (for the final message). */
     std::string last_failure;
+    /** Wall time of the phases of the last step (rank 0's clock), in s. */
+    struct
+    {
+      double transport = 0, qp = 0, friction = 0;
+    } step_times;
     /** Retries of the current step. */
     unsigned int step_retries = 0;
 
