@@ -63,6 +63,11 @@ CASES = {
                   (1, 6, 10, "free surface"), (3, 6, 10, "free surface")],
         error="relative L1 error of p_s against phi_max rho_s g (H - y) "
               "at t = 0.05 s",
+        notes="The error sits in the surface row of cells (below it the "
+              "finite-volume p_s is exact), so an adaptive mesh with the "
+              "uniform run's finest level at the surface has its error to "
+              "round-off. The bed top 0.43 falls at a different depth into "
+              "its cell at each level, hence the non-monotone level 5.",
     ),
     "collapse": dict(
         title="Column collapse (a = 2, mu(I)), deposit profile at t = 0.4 s",
@@ -72,10 +77,21 @@ CASES = {
                 "Postprocess/Pile shape/Profile stations": 1200},
         uniform=[1, 2, 3],
         reference=4,
-        adaptive=[(1, 3, 10, "free surface"), (2, 3, 10, "free surface"),
-                  (1, 3, 5, "free surface")],
+        adaptive=[(1, 3, 10, "free surface"), (1, 3, 5, "free surface"),
+                  (1, 3, 10, "free surface, shear"),
+                  (1, 3, 5, "free surface, shear"),
+                  (2, 3, 5, "free surface, shear")],
         error="relative L1 distance of the deposit profile A(x) = "
               "int phi_s/phi_max dy from the uniform level-4 run at t = 0.4 s",
+        notes="With the free-surface criterion alone the adaptive runs stay "
+              "at 0.042-0.047: better than uniform level 2 with half its "
+              "cells, short of level 3, because the flowing layer inside the "
+              "pile, on which the deposit depends, is left at level 1. The "
+              "shear criterion refines it too. The run with minimum level 2 "
+              "is less accurate (0.037) than those with minimum level 1 "
+              "(0.031) with twice the cells; not explained yet (a guess: "
+              "more cells cross the level-2/3 boundary back and forth, and "
+              "each coarsening averages the momentum).",
     ),
 }
 
@@ -152,7 +168,8 @@ def main():
         rows.append(("uniform", f"level {level}", level,
                      measure(a.case, out, reference)))
     for base, top, every, crit in c["adaptive"]:
-        out = run(sable, runs, f"adaptive-{base}-{top}-{every}", c["prm"],
+        tag = crit.replace(", ", "+").replace(" ", "-")
+        out = run(sable, runs, f"adaptive-{base}-{top}-{every}-{tag}", c["prm"],
                   {**c["common"], **adaptive(base, top, every, crit)})
         rows.append(("adaptive",
                      f"levels {base}-{top}, every {every} steps ({crit})",
@@ -178,9 +195,15 @@ def main():
                          marker, label=kind)
             if kind == "adaptive":
                 for r in sel:
-                    ax[i].annotate(r[1].split(" (")[0], (r[3][key], r[3]["error"]),
-                                   fontsize=7)
-    ax[0].set_xlabel("cells (mean over the run)")
+                    short = (r[1].replace("levels ", "").replace(", every ", "/")
+                             .replace(" steps", "")
+                             .replace(" (free surface, shear)", " FS+shear")
+                             .replace(" (free surface)", " FS"))
+                    ax[i].annotate(short, (r[3][key], r[3]["error"]),
+                                   fontsize=7, xytext=(3, 3),
+                                   textcoords="offset points")
+    ax[0].set_xlabel("cells (mean over the run); adaptive: levels/steps "
+                     "between refinements, criteria")
     ax[1].set_xlabel("wall time (s, 1 rank)")
     for x in ax:
         x.set_ylabel("error")
@@ -222,6 +245,8 @@ def main():
             f"**Adaptive reaches the finest uniform run's error with fewer "
             f"cells: FAIL.** No adaptive setting reached {target:.6g} "
             f"(uniform {finest[1]}) with fewer than {target_cells:.0f} cells.")
+    if c.get("notes"):
+        lines += ["", c["notes"]]
     lines += ["", f"![{a.case}](refinement-study/{a.case}.png)", "",
               f"Reproduce: `/usr/bin/python3 contrib/refinement_study.py "
               f"{a.case} --sable build/sable` (runs go to refinement-runs/; "

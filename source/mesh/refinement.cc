@@ -88,6 +88,66 @@ namespace Sable
     double scale = 1;
   };
 
+  /**
+   * The grain flow: the largest jump of v_s across the faces of a cell where
+   * both sides hold grains, relative to sqrt(|g| H) and weighted by the
+   * smaller phi_s / phi_max. It marks shear layers (a collapsing column's
+   * flowing layer, a drum's cascade) that the free surface does not, and
+   * lets packed regions at rest coarsen.
+   */
+  template <int dim>
+  class ShearCriterion : public RefinementCriterion<dim>
+  {
+  public:
+    /** Declare the entries of subsection "Shear". */
+    static void
+    declare_parameters(ParameterHandler &prm)
+    {
+      prm.declare_entry("Scale",
+                        "1",
+                        Patterns::Double(0.),
+                        "Multiplies the indicator (dimensionless).");
+    }
+
+    void
+    parse_parameters(ParameterHandler &prm) override
+    {
+      scale = prm.get_double("Scale");
+    }
+
+    std::vector<double>
+    indicator(const FiniteVolumeGeometry<dim> &geometry,
+              const State<dim>                &state,
+              const RunParameters             &run,
+              const double                     p_ref) const override
+    {
+      // p_ref = phi_max (rho_s - rho_f) |g| H gives the velocity scale
+      // sqrt(|g| H) without asking the geometry again.
+      double g = 0;
+      for (const double x : run.gravity)
+        g += x * x;
+      g                  = std::max(std::sqrt(g), 1e-3);
+      const double rho   = run.grain_density - run.fluid_density;
+      const double H     = p_ref / (run.phi_max * rho * g);
+      const double speed = std::sqrt(g * H);
+      std::vector<double> e(geometry.cells.size(), 0.);
+      for (const auto &f : geometry.interior_faces)
+        {
+          const double w =
+            std::min(state.phi[f.a], state.phi[f.b]) / run.phi_max;
+          const double j = scale * w *
+                           (state.velocity[f.a] - state.velocity[f.b]).norm() /
+                           speed;
+          e[f.a] = std::max(e[f.a], j);
+          e[f.b] = std::max(e[f.b], j);
+        }
+      return e;
+    }
+
+  private:
+    double scale = 1;
+  };
+
   template <int dim>
   void
   AdaptiveRefinement<dim>::declare_parameters(ParameterHandler &prm)
@@ -330,3 +390,8 @@ SABLE_REGISTER_PLUGIN(Sable::RefinementCriterion,
                       Sable::SolidPressureCriterion,
                       "solid pressure",
                       "largest jump of p_s/p_ref across the faces")
+SABLE_REGISTER_PLUGIN(Sable::RefinementCriterion,
+                      Sable::ShearCriterion,
+                      "shear",
+                      "largest jump of v_s/sqrt(|g| H) across the faces "
+                      "between cells with grains, weighted by phi_s/phi_max")
