@@ -100,6 +100,13 @@ main(int argc, char **argv)
       parallel::distributed::Triangulation<2> tria(comm);
       GridGenerator::subdivided_hyper_rectangle(
         tria, {16, 16}, Point<2>(), Point<2>(1, 1), true);
+      // The partition weighted by content, as the simulator's "Grain cell
+      // weight = 10" makes it: each rank gets half of the bed.
+      tria.signals.weight.connect(
+        [](const Triangulation<2>::cell_iterator &cell,
+           const Triangulation<2>::CellStatus) {
+          return cell->center()[1] < 0.5 ? 10000u : 1000u;
+        });
       tria.refine_global(static_cast<unsigned int>(std::log2(n / 16)));
       FE_DGQ<2>     fe(0);
       DoFHandler<2> dof_handler(tria);

@@ -185,6 +185,13 @@ namespace Sable
                       "0.01",
                       Patterns::Double(0.),
                       "Cells whose indicator is below this are coarsened.");
+    prm.declare_entry("Grain cell weight",
+                      "10",
+                      Patterns::Integer(1, 1000),
+                      "For the partition between MPI ranks: a cell that "
+                      "holds grains counts as this many empty cells (an "
+                      "empty cell skips the QP and friction work). 1: "
+                      "balance the number of cells.");
     prm.declare_entry("Criteria",
                       "free surface",
                       Patterns::MultipleSelection(Registry::names()),
@@ -207,6 +214,7 @@ namespace Sable
     max_level         = prm.get_integer("Maximum level");
     refine_threshold  = prm.get_double("Refinement threshold");
     coarsen_threshold = prm.get_double("Coarsening threshold");
+    grain_cell_weight = prm.get_integer("Grain cell weight");
     AssertThrow(coarsen_threshold <= refine_threshold,
                 ExcMessage("Mesh refinement: the coarsening threshold must "
                            "not exceed the refinement threshold."));
@@ -272,6 +280,47 @@ namespace Sable
             }
         }
     return Utilities::MPI::sum(flagged, tria.get_communicator()) > 0;
+  }
+
+  template <int dim>
+  void
+  AdaptiveRefinement<dim>::attach_partition_weights(
+    parallel::distributed::Triangulation<dim> &tria)
+  {
+    using cell_iterator = typename Triangulation<dim>::cell_iterator;
+    auto has = [this](const cell_iterator &cell) {
+      return cell->is_active() &&
+             cell->active_cell_index() < grains.size() &&
+             grains[cell->active_cell_index()];
+    };
+    // On the 1000 scale deal.II's weights use; a coarsened parent holds
+    // grains if a child does, refined children inherit the parent's.
+    weight_connection = tria.signals.weight.connect(
+      [this, has](const cell_iterator                          &cell,
+                  const typename Triangulation<dim>::CellStatus status) {
+        bool g = false;
+        if (status == Triangulation<dim>::CELL_COARSEN)
+          for (unsigned int c = 0; c < cell->n_children(); ++c)
+            g = g || has(cell->child(c));
+        else
+          g = has(cell);
+        return 1000u * (g ? grain_cell_weight : 1u);
+      });
+  }
+
+  template <int dim>
+  void
+  AdaptiveRefinement<dim>::record_grains(const FiniteVolumeGeometry<dim> &geometry,
+                                         const State<dim>                &state)
+  {
+    if (geometry.cells.empty())
+      return;
+    grains.assign(geometry.cells[0].iterator->get_triangulation().n_active_cells(),
+                  0);
+    for (unsigned int i = 0; i < geometry.cells.size(); ++i)
+      if (geometry.cells[i].owned)
+        grains[geometry.cells[i].iterator->active_cell_index()] =
+          state.phi[i] > 0;
   }
 
   template <int dim>

@@ -101,6 +101,8 @@ namespace Sable
         create_solid_pressure_solver<dim>(prm, qp_parameters.fallback_name);
 
     refinement.parse_parameters(prm);
+    if (refinement.grain_cell_weight > 1)
+      refinement.attach_partition_weights(triangulation);
     checkpoint_parameters.parse_parameters(prm);
     checkpoints =
       std::make_unique<CheckpointDirectory>(run_parameters.output_directory,
@@ -359,6 +361,7 @@ namespace Sable
       {
         TimerOutput::Scope t(timer, "mesh refinement");
         if (refinement.mark(triangulation, fv, state, run_parameters, p_ref))
+          refinement.record_grains(fv, state);
           drift = refinement.execute(
             triangulation,
             fv,
@@ -500,12 +503,22 @@ namespace Sable
           triangulation.refine_global(refinement.initial_global_refinement);
           rebuild();
           set_initial_condition();
+          // Share the grains, not only the cells, between the ranks.
+          if (Utilities::MPI::n_mpi_processes(comm) > 1 &&
+              refinement.grain_cell_weight > 1)
+            {
+              refinement.record_grains(fv, state);
+              triangulation.repartition();
+              rebuild();
+              set_initial_condition();
+            }
           for (unsigned int i = 0; i < refinement.initial_adaptive_refinement;
                ++i)
             {
               if (!refinement.mark(
                     triangulation, fv, state, run_parameters, p_ref))
                 break;
+              refinement.record_grains(fv, state);
               triangulation.execute_coarsening_and_refinement();
               rebuild();
               set_initial_condition();
@@ -532,6 +545,16 @@ namespace Sable
                                                  "")
           << "), St = infinity\n"
           << "  output: " << run_parameters.output_directory << std::endl;
+    if (Utilities::MPI::n_mpi_processes(comm) > 1)
+      {
+        unsigned int mine = 0;
+        for (unsigned int c = 0; c < fv.cells.size(); ++c)
+          mine += fv.cells[c].owned && state.phi[c] > 0;
+        const auto mm = Utilities::MPI::min_max_avg(double(mine), comm);
+        pcout << "  partition: cells with grains per rank " << mm.min
+              << " to " << mm.max << " (Mesh refinement/Grain cell weight = "
+              << refinement.grain_cell_weight << ")" << std::endl;
+      }
     if (!resume_from.empty())
       pcout << "  resumed from " << resume_from << " at step " << state.step
             << ", t = " << state.time << " s" << std::endl;

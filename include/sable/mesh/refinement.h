@@ -5,6 +5,8 @@
 #include <deal.II/distributed/tria.h>
 #include <deal.II/lac/vector.h>
 
+#include <boost/signals2/connection.hpp>
+
 #include <sable/core/parameters.h>
 #include <sable/core/plugin_registry.h>
 #include <sable/core/state.h>
@@ -81,12 +83,34 @@ namespace Sable
             const std::function<void()>                       &rebuild,
             const std::function<void(State<dim> &)>           &exchange) const;
 
+    /**
+     * Weigh the partition between MPI ranks by content: from now on every
+     * repartition of @p tria (at each refinement, or repartition()) counts a
+     * cell that held grains at the last record_grains() as
+     * "Grain cell weight" empty cells, so that each rank gets its share of
+     * the grains (the work), not only of the cells.
+     */
+    void
+    attach_partition_weights(
+      dealii::parallel::distributed::Triangulation<dim> &tria);
+
+    /** Note which owned cells hold grains, for the next repartition. */
+    void
+    record_grains(const FiniteVolumeGeometry<dim> &geometry,
+                  const State<dim>                &state);
+
+    /** A cell with grains weighs this many empty cells in the partition. */
+    unsigned int grain_cell_weight = 10;
+
     unsigned int initial_global_refinement   = 0;
     unsigned int initial_adaptive_refinement = 0;
     unsigned int frequency                   = 0;
     unsigned int min_level = 0, max_level = 0;
 
   private:
+    /** Per active cell index: whether it held grains at record_grains(). */
+    std::vector<char>                     grains;
+    boost::signals2::scoped_connection    weight_connection;
     double refine_threshold = 0.05, coarsen_threshold = 0.01;
     std::vector<std::unique_ptr<RefinementCriterion<dim>>> criteria;
   };
