@@ -180,7 +180,13 @@ main(int argc, char **argv)
       const double t_poisson     = timed(comm, [&] {
         qp.assemble_masked(mask, masked);
         // Scaled to entries of order one, as the active-set solver does.
-        const double scale = 1. / qp.diagonal.linfty_norm();
+        double largest = 0;
+        for (unsigned int c = 0; c < geometry.cells.size(); ++c)
+          if (geometry.cells[c].owned && mask[c])
+            largest = std::max(largest,
+                               static_cast<double>(
+                                 qp.diagonal[geometry.cells[c].dof]));
+        const double scale = 1. / Utilities::MPI::max(largest, comm);
         masked *= scale;
         rhs *= scale;
         TrilinosWrappers::PreconditionAMG                 amg;

@@ -256,7 +256,12 @@ namespace Sable
   Simulator<dim>::write_checkpoint()
   {
     TimerOutput::Scope t(timer, "checkpoint");
-    const std::string  tmp = checkpoints->begin(state.step);
+    // A load puts the cells back on a partition balanced by cell count; the
+    // reader repartitions by grains, and so does the writer here, so that
+    // both continue on the same partition (this drops the friction warm
+    // start of a multi-rank run at each checkpoint, on both sides alike).
+    repartition_by_grains();
+    const std::string tmp = checkpoints->begin(state.step);
 
     std::vector<Vector<double>> fields(dim + 2,
                                        Vector<double>(
@@ -329,7 +334,10 @@ namespace Sable
     AssertThrow(fs::exists(mesh) && fs::exists(directory + "/run.bin"),
                 ExcMessage("Checkpoint: <" + directory +
                            "> is incomplete (no mesh or run.bin)."));
+    refinement.detach_partition_weights();
     triangulation.load(mesh);
+    if (refinement.grain_cell_weight > 1)
+      refinement.attach_partition_weights(triangulation);
     rebuild();
 
     FieldTransfer<dim>          transfer(triangulation);
@@ -363,7 +371,8 @@ namespace Sable
     // of ranks it is dropped (the first step then starts its stick/slip
     // iteration afresh; results agree to the solver tolerances).
     const unsigned int ranks = Utilities::MPI::n_mpi_processes(comm);
-    if (saved_ranks == ranks)
+    repartition_by_grains();
+    if (saved_ranks == ranks && (ranks == 1 || refinement.grain_cell_weight == 1))
       {
         std::ifstream file(directory + "/rank-" +
                              std::to_string(
@@ -376,13 +385,65 @@ namespace Sable
         Archive archive(file);
         friction.serialize(archive);
       }
-    else
+    else if (saved_ranks != ranks)
       pcout << "  checkpoint: written on " << saved_ranks
             << " rank(s), resumed on " << ranks
             << ": the friction warm start is dropped" << std::endl;
     last_checkpoint_step = state.step;
   }
 
+  template <int dim>
+  void
+  Simulator<dim>::repartition_by_grains()
+  {
+    if (Utilities::MPI::n_mpi_processes(comm) == 1 ||
+        refinement.grain_cell_weight == 1)
+      return;
+    refinement.record_grains(fv, state);
+    std::vector<Vector<double>> fields(dim + 2,
+                                       Vector<double>(
+                                         triangulation.n_active_cells()));
+    for (unsigned int i = 0; i < fv.cells.size(); ++i)
+      if (fv.cells[i].owned)
+        {
+          const unsigned int a = fv.cells[i].iterator->active_cell_index();
+          fields[0][a]         = state.phi[i];
+          for (unsigned int d = 0; d < dim; ++d)
+            fields[1 + d][a] = state.velocity[i][d];
+          fields[dim + 1][a] = state.pressure[i];
+        }
+    std::vector<const Vector<double> *> in;
+    for (const auto &f : fields)
+      in.push_back(&f);
+    FieldTransfer<dim> transfer(triangulation);
+    transfer.prepare_for_coarsening_and_refinement(in);
+    triangulation.repartition();
+    rebuild();
+    std::vector<Vector<double>> moved(dim + 2,
+                                      Vector<double>(
+                                        triangulation.n_active_cells()));
+    std::vector<Vector<double> *> out;
+    for (auto &f : moved)
+      out.push_back(&f);
+    transfer.unpack(out);
+    for (unsigned int i = 0; i < fv.cells.size(); ++i)
+      if (fv.cells[i].owned)
+        {
+          const unsigned int a = fv.cells[i].iterator->active_cell_index();
+          state.phi[i]         = moved[0][a];
+          for (unsigned int d = 0; d < dim; ++d)
+            state.velocity[i][d] = moved[1 + d][a];
+          state.pressure[i] = moved[dim + 1][a];
+        }
+    exchange.update(state.phi);
+    exchange.update(state.velocity);
+    exchange.update(state.pressure);
+  }
+
+  template void
+  Simulator<2>::repartition_by_grains();
+  template void
+  Simulator<3>::repartition_by_grains();
   template void
   Simulator<2>::write_checkpoint();
   template void

@@ -81,7 +81,7 @@ namespace Sable
       // per iteration; start instead from every cell that the predictor
       // leaves (nearly) packed, which is where p > 0 in a packed bed.
       const bool cold = p.linfty_norm() == 0;
-      const double scale = 1. / std::max(qp.diagonal.linfty_norm(), 1e-300);
+
       for (unsigned int outer = 1; outer <= max_outer; ++outer)
         {
           qp.matrix.vmult(lambda, p);
@@ -118,11 +118,20 @@ namespace Sable
             }
 
           qp.assemble_masked(mask, active_matrix);
-          // Solve (s A) p = s b with s = 1 / max diag(A): the same p, but
+          // Solve (s A) p = s b with s = 1 / max diag(A) over the free rows
+          // (an empty cell's diagonal is of another scale): the same p, but
           // entries of order one. ML's aggregation and smoothers are not
           // scale invariant: on the raw matrix (entries ~ dt^2 / rho, 1e-12
           // here) AMG-CG needed 84-179 iterations, growing with the mesh;
           // scaled, 16-19 at every size (doc/performance.md).
+          double largest = 0;
+          for (unsigned int c = 0; c < geometry.cells.size(); ++c)
+            if (geometry.cells[c].owned && mask[c])
+              largest = std::max(largest,
+                                 static_cast<double>(
+                                   qp.diagonal[geometry.cells[c].dof]));
+          largest            = Utilities::MPI::max(largest, comm);
+          const double scale = largest > 0 ? 1. / largest : 1.;
           active_matrix *= scale;
           unsigned int n_active = 0;
           for (unsigned int c = 0; c < geometry.cells.size(); ++c)

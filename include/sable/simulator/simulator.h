@@ -79,6 +79,13 @@ namespace Sable
   private:
     void
     rebuild();
+    /**
+     * Repartition by grain content now (the fields move with the cells):
+     * on several ranks, before a checkpoint is written and after one is
+     * loaded, so that both runs continue on the same partition.
+     */
+    void
+    repartition_by_grains();
     void
     set_initial_condition();
     /**
