@@ -180,13 +180,7 @@ main(int argc, char **argv)
       const double t_poisson     = timed(comm, [&] {
         qp.assemble_masked(mask, masked);
         // Scaled to entries of order one, as the active-set solver does.
-        double largest = 0;
-        for (unsigned int c = 0; c < geometry.cells.size(); ++c)
-          if (geometry.cells[c].owned && mask[c])
-            largest = std::max(largest,
-                               static_cast<double>(
-                                 qp.diagonal[geometry.cells[c].dof]));
-        const double scale = 1. / Utilities::MPI::max(largest, comm);
+        const double scale = 1. / qp.largest_diagonal(mask);
         masked *= scale;
         rhs *= scale;
         TrilinosWrappers::PreconditionAMG                 amg;

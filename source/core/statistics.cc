@@ -67,8 +67,7 @@ namespace Sable
       std::ofstream out(tmp);
       for (const auto &line : kept)
         out << line << '\n';
-      AssertThrow(out,
-                  dealii::ExcMessage("Cannot write <" + tmp + ">."));
+      AssertThrow(out, dealii::ExcMessage("Cannot write <" + tmp + ">."));
     }
     std::filesystem::rename(tmp, filename);
     file.open(filename, std::ios::app);
@@ -82,7 +81,7 @@ namespace Sable
   {
     std::vector<std::pair<std::string, double>> values(last_row.begin(),
                                                        last_row.end());
-    archive &column_names &values;
+    archive &column_names                      &values;
     if (archive.loading())
       last_row = std::map<std::string, double>(values.begin(), values.end());
   }

@@ -144,7 +144,7 @@ namespace Sable
                              const double                     dt,
                              std::vector<Tensor<1, dim>>     &velocity)
   {
-    const Timer clock;
+    const Timer    clock;
     FrictionResult result;
     if (!active())
       return result;

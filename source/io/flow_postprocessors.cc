@@ -206,7 +206,8 @@ namespace Sable
     void
     serialize(Archive &archive) override
     {
-      archive & last_speed & largest_speed & acceleration_ok & v_start & measured & t_start & have_start & have_end;
+      archive &last_speed &largest_speed &acceleration_ok &v_start &measured
+        &t_start &have_start &have_end;
     }
 
   private:
@@ -309,12 +310,11 @@ namespace Sable
     void
     end_of_run(const StepContext<dim> &ctx) override
     {
-      if (stations == 0 || Utilities::MPI::this_mpi_process(
-                             ctx.geometry.communicator) != 0)
+      if (stations == 0 ||
+          Utilities::MPI::this_mpi_process(ctx.geometry.communicator) != 0)
         return;
-      const std::string name =
-        ctx.run.output_directory + "/height_profile.csv";
-      std::ofstream out(name);
+      const std::string name = ctx.run.output_directory + "/height_profile.csv";
+      std::ofstream     out(name);
       out << "x,profile\n" << std::setprecision(10);
       for (unsigned int i = 0; i < stations; ++i)
         out << x0 + (i + 0.5) * (x1 - x0) / stations << ',' << profile[i]
@@ -332,7 +332,7 @@ namespace Sable
     void
     serialize(Archive &archive) override
     {
-      archive & last_front & last_height & x0 & x1 & profile;
+      archive &last_front &last_height &x0 &x1 &profile;
     }
 
   private:
@@ -369,8 +369,8 @@ namespace Sable
             const double per_length =
               ctx.state.phi[k] / ctx.run.phi_max * cells[k].volume / (b - a);
             const int first = std::max(0, int(std::ceil((a - x0) / dx - 0.5)));
-            const int last  = std::min(int(stations) - 1,
-                                      int(std::floor((b - x0) / dx - 0.5)));
+            const int last =
+              std::min(int(stations) - 1, int(std::floor((b - x0) / dx - 0.5)));
             // Stations on a cell edge count half to each side.
             for (int i = first; i <= last; ++i)
               {
@@ -378,17 +378,13 @@ namespace Sable
                 profile[i] += per_length * (x == a || x == b ? 0.5 : 1.);
               }
           }
-      MPI_Allreduce(MPI_IN_PLACE,
-                    profile.data(),
-                    stations,
-                    MPI_DOUBLE,
-                    MPI_SUM,
-                    comm);
+      MPI_Allreduce(
+        MPI_IN_PLACE, profile.data(), stations, MPI_DOUBLE, MPI_SUM, comm);
     }
 
-    double              threshold  = 0.5;
-    unsigned int        axis       = 0;
-    unsigned int        stations   = 0;
+    double              threshold = 0.5;
+    unsigned int        axis      = 0;
+    unsigned int        stations  = 0;
     double              x0 = 0, x1 = 1;
     std::vector<double> profile;
     double              last_front = 0, last_height = 0;
@@ -490,7 +486,7 @@ namespace Sable
     void
     serialize(Archive &archive) override
     {
-      archive & last_angle;
+      archive &last_angle;
     }
 
   private:

@@ -167,7 +167,8 @@ namespace Sable
     void
     serialize(Archive &archive) override
     {
-      archive & worst_excess & worst_negative & worst_volume & worst_residual & min_pressure & worst_transport & steps;
+      archive &worst_excess &worst_negative &worst_volume &worst_residual
+        &min_pressure &worst_transport &steps;
     }
 
   private:
@@ -291,7 +292,7 @@ namespace Sable
     void
     serialize(Archive &archive) override
     {
-      archive & l1 & linf & speed & worst_speed;
+      archive &l1 &linf &speed &worst_speed;
     }
 
   private:
@@ -400,7 +401,8 @@ namespace Sable
     void
     serialize(Archive &archive) override
     {
-      archive & y0 & y_discrete & v_discrete & error_discrete & error_exact & worst & drop & last_exact_error & compared_until;
+      archive &y0 &y_discrete &v_discrete &error_discrete &error_exact &worst
+        &drop &last_exact_error &compared_until;
     }
 
   private:

@@ -121,17 +121,18 @@ namespace Sable
     for (const auto &cell : dof_handler.active_cell_iterators())
       if (cell->is_locally_owned() || cell->is_ghost())
         sorted.push_back(cell);
-    std::vector<CellId> ids(sorted.size());
+    std::vector<CellId>       ids(sorted.size());
     std::vector<unsigned int> order(sorted.size());
     for (unsigned int i = 0; i < sorted.size(); ++i)
       {
         ids[i]   = sorted[i]->id();
         order[i] = i;
       }
-    std::sort(order.begin(), order.end(), [&](const unsigned int x,
-                                              const unsigned int y) {
-      return ids[x] < ids[y];
-    });
+    std::sort(order.begin(),
+              order.end(),
+              [&](const unsigned int x, const unsigned int y) {
+                return ids[x] < ids[y];
+              });
     for (const unsigned int i : order)
       {
         const auto &cell = sorted[i];

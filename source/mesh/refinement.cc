@@ -42,16 +42,12 @@ namespace Sable
     }
   };
 
-  /**
-   * The solid pressure: the largest jump of p_s across the faces of a cell,
-   * relative to p_ref = phi_max rho_s |g| H (times a scale). A hydrostatic
-   * bed gives about h / H, so the threshold picks a cell size.
-   */
+  /** A criterion with a "Scale" entry that multiplies its indicator. */
   template <int dim>
-  class SolidPressureCriterion : public RefinementCriterion<dim>
+  class ScaledCriterion : public RefinementCriterion<dim>
   {
   public:
-    /** Declare the entries of subsection "Solid pressure". */
+    /** Declare the entry "Scale" of the criterion's subsection. */
     static void
     declare_parameters(ParameterHandler &prm)
     {
@@ -66,6 +62,21 @@ namespace Sable
     {
       scale = prm.get_double("Scale");
     }
+
+  protected:
+    double scale = 1;
+  };
+
+  /**
+   * The solid pressure: the largest jump of p_s across the faces of a cell,
+   * relative to p_ref = phi_max rho_s |g| H (times a scale). A hydrostatic
+   * bed gives about h / H, so the threshold picks a cell size.
+   */
+  template <int dim>
+  class SolidPressureCriterion : public ScaledCriterion<dim>
+  {
+  public:
+    using ScaledCriterion<dim>::scale;
 
     std::vector<double>
     indicator(const FiniteVolumeGeometry<dim> &geometry,
@@ -83,9 +94,6 @@ namespace Sable
         }
       return e;
     }
-
-  private:
-    double scale = 1;
   };
 
   /**
@@ -96,24 +104,10 @@ namespace Sable
    * lets packed regions at rest coarsen.
    */
   template <int dim>
-  class ShearCriterion : public RefinementCriterion<dim>
+  class ShearCriterion : public ScaledCriterion<dim>
   {
   public:
-    /** Declare the entries of subsection "Shear". */
-    static void
-    declare_parameters(ParameterHandler &prm)
-    {
-      prm.declare_entry("Scale",
-                        "1",
-                        Patterns::Double(0.),
-                        "Multiplies the indicator (dimensionless).");
-    }
-
-    void
-    parse_parameters(ParameterHandler &prm) override
-    {
-      scale = prm.get_double("Scale");
-    }
+    using ScaledCriterion<dim>::scale;
 
     std::vector<double>
     indicator(const FiniteVolumeGeometry<dim> &geometry,
@@ -126,10 +120,10 @@ namespace Sable
       double g = 0;
       for (const double x : run.gravity)
         g += x * x;
-      g                  = std::max(std::sqrt(g), 1e-3);
-      const double rho   = run.grain_density - run.fluid_density;
-      const double H     = p_ref / (run.phi_max * rho * g);
-      const double speed = std::sqrt(g * H);
+      g                         = std::max(std::sqrt(g), 1e-3);
+      const double        rho   = run.grain_density - run.fluid_density;
+      const double        H     = p_ref / (run.phi_max * rho * g);
+      const double        speed = std::sqrt(g * H);
       std::vector<double> e(geometry.cells.size(), 0.);
       for (const auto &f : geometry.interior_faces)
         {
@@ -143,9 +137,6 @@ namespace Sable
         }
       return e;
     }
-
-  private:
-    double scale = 1;
   };
 
   template <int dim>
@@ -288,9 +279,8 @@ namespace Sable
     parallel::distributed::Triangulation<dim> &tria)
   {
     using cell_iterator = typename Triangulation<dim>::cell_iterator;
-    auto has = [this](const cell_iterator &cell) {
-      return cell->is_active() &&
-             cell->active_cell_index() < grains.size() &&
+    auto has            = [this](const cell_iterator &cell) {
+      return cell->is_active() && cell->active_cell_index() < grains.size() &&
              grains[cell->active_cell_index()];
     };
     // On the 1000 scale deal.II's weights use; a coarsened parent holds
@@ -310,13 +300,14 @@ namespace Sable
 
   template <int dim>
   void
-  AdaptiveRefinement<dim>::record_grains(const FiniteVolumeGeometry<dim> &geometry,
-                                         const State<dim>                &state)
+  AdaptiveRefinement<dim>::record_grains(
+    const FiniteVolumeGeometry<dim> &geometry,
+    const State<dim>                &state)
   {
     if (geometry.cells.empty())
       return;
-    grains.assign(geometry.cells[0].iterator->get_triangulation().n_active_cells(),
-                  0);
+    grains.assign(
+      geometry.cells[0].iterator->get_triangulation().n_active_cells(), 0);
     for (unsigned int i = 0; i < geometry.cells.size(); ++i)
       if (geometry.cells[i].owned)
         grains[geometry.cells[i].iterator->active_cell_index()] =

@@ -208,6 +208,65 @@ namespace Sable
     using FieldTransfer =
       parallel::distributed::CellDataTransfer<dim, dim, Vector<double>>;
 
+    /** phi, v (dim), p of the owned cells, by active cell index. */
+    template <int dim>
+    std::vector<Vector<double>>
+    pack_fields(const FiniteVolumeGeometry<dim> &fv,
+                const State<dim>                &state,
+                const unsigned int               n_active_cells)
+    {
+      std::vector<Vector<double>> fields(dim + 2,
+                                         Vector<double>(n_active_cells));
+      for (unsigned int i = 0; i < fv.cells.size(); ++i)
+        if (fv.cells[i].owned)
+          {
+            const unsigned int a = fv.cells[i].iterator->active_cell_index();
+            fields[0][a]         = state.phi[i];
+            for (unsigned int d = 0; d < dim; ++d)
+              fields[1 + d][a] = state.velocity[i][d];
+            fields[dim + 1][a] = state.pressure[i];
+          }
+      return fields;
+    }
+
+    /** The inverse of pack_fields (owned cells; ghosts need an exchange). */
+    template <int dim>
+    void
+    unpack_fields(const std::vector<Vector<double>> &fields,
+                  const FiniteVolumeGeometry<dim>   &fv,
+                  State<dim>                        &state)
+    {
+      for (unsigned int i = 0; i < fv.cells.size(); ++i)
+        if (fv.cells[i].owned)
+          {
+            const unsigned int a = fv.cells[i].iterator->active_cell_index();
+            state.phi[i]         = fields[0][a];
+            for (unsigned int d = 0; d < dim; ++d)
+              state.velocity[i][d] = fields[1 + d][a];
+            state.pressure[i] = fields[dim + 1][a];
+          }
+    }
+
+    template <typename V>
+    std::vector<const V *>
+    const_pointers(const std::vector<V> &v)
+    {
+      std::vector<const V *> p;
+      for (const auto &x : v)
+        p.push_back(&x);
+      return p;
+    }
+
+    template <typename V>
+    std::vector<V *>
+    pointers(std::vector<V> &v)
+    {
+      std::vector<V *> p;
+      for (auto &x : v)
+        p.push_back(&x);
+      return p;
+    }
+
     std::string
     join(const std::vector<std::string> &v)
     {
@@ -234,12 +293,12 @@ namespace Sable
                            std::to_string(dimension) + ", not " +
                            std::to_string(dim) + "."));
     saved_ranks = ranks;
-    archive &state.time &state.dt &state.step &next_output_time &
-      qp_iterations_max &dt_factor;
+    archive &state.time &state.dt                &state
+      .step &next_output_time &qp_iterations_max &dt_factor;
     stats.serialize(archive);
     output.serialize(archive);
     std::vector<std::string> names = postprocessor_names;
-    archive &names;
+    archive                 &names;
     AssertThrow(names == postprocessor_names,
                 ExcMessage("Checkpoint: it was written with the "
                            "postprocessors <" +
@@ -263,23 +322,9 @@ namespace Sable
     repartition_by_grains();
     const std::string tmp = checkpoints->begin(state.step);
 
-    std::vector<Vector<double>> fields(dim + 2,
-                                       Vector<double>(
-                                         triangulation.n_active_cells()));
-    for (unsigned int i = 0; i < fv.cells.size(); ++i)
-      if (fv.cells[i].owned)
-        {
-          const unsigned int a = fv.cells[i].iterator->active_cell_index();
-          fields[0][a]         = state.phi[i];
-          for (unsigned int d = 0; d < dim; ++d)
-            fields[1 + d][a] = state.velocity[i][d];
-          fields[dim + 1][a] = state.pressure[i];
-        }
-    std::vector<const Vector<double> *> in;
-    for (const auto &f : fields)
-      in.push_back(&f);
+    const auto fields = pack_fields(fv, state, triangulation.n_active_cells());
     FieldTransfer<dim> transfer(triangulation);
-    transfer.prepare_for_serialization(in);
+    transfer.prepare_for_serialization(const_pointers(fields));
     triangulation.save(tmp + "/mesh");
 
     // A test of the atomic write: die (as kill -9 would) with the mesh on
@@ -297,8 +342,8 @@ namespace Sable
       Archive       archive(file);
       friction.serialize(archive);
       if (!file)
-        error = "cannot write " + tmp + "/rank-" + std::to_string(rank) +
-                ".bin";
+        error =
+          "cannot write " + tmp + "/rank-" + std::to_string(rank) + ".bin";
     }
     if (rank == 0)
       {
@@ -310,10 +355,10 @@ namespace Sable
       }
     const bool ok = !Utilities::MPI::logical_or(!error.empty(), comm);
     AssertThrow(ok,
-                ExcMessage("Checkpoint: " +
-                           (error.empty() ? std::string("a rank failed") :
-                                            error) +
-                           " (the previous checkpoints are intact)."));
+                ExcMessage(
+                  "Checkpoint: " +
+                  (error.empty() ? std::string("a rank failed") : error) +
+                  " (the previous checkpoints are intact)."));
     const std::string where = checkpoints->commit(state.step);
     // The cached AMG hierarchy of the QP is not in the checkpoint: drop it
     // here too, so that this run and one resumed from here continue from
@@ -341,22 +386,11 @@ namespace Sable
     rebuild();
 
     FieldTransfer<dim>          transfer(triangulation);
-    std::vector<Vector<double>> fields(dim + 2,
-                                       Vector<double>(
-                                         triangulation.n_active_cells()));
-    std::vector<Vector<double> *> out;
-    for (auto &f : fields)
-      out.push_back(&f);
+    std::vector<Vector<double>> fields(
+      dim + 2, Vector<double>(triangulation.n_active_cells()));
+    auto out = pointers(fields);
     transfer.deserialize(out);
-    for (unsigned int i = 0; i < fv.cells.size(); ++i)
-      if (fv.cells[i].owned)
-        {
-          const unsigned int a = fv.cells[i].iterator->active_cell_index();
-          state.phi[i]         = fields[0][a];
-          for (unsigned int d = 0; d < dim; ++d)
-            state.velocity[i][d] = fields[1 + d][a];
-          state.pressure[i] = fields[dim + 1][a];
-        }
+    unpack_fields(fields, fv, state);
     exchange.update(state.phi);
     exchange.update(state.velocity);
     exchange.update(state.pressure);
@@ -372,13 +406,13 @@ namespace Sable
     // iteration afresh; results agree to the solver tolerances).
     const unsigned int ranks = Utilities::MPI::n_mpi_processes(comm);
     repartition_by_grains();
-    if (saved_ranks == ranks && (ranks == 1 || refinement.grain_cell_weight == 1))
+    if (saved_ranks == ranks &&
+        (ranks == 1 || refinement.grain_cell_weight == 1))
       {
-        std::ifstream file(directory + "/rank-" +
-                             std::to_string(
-                               Utilities::MPI::this_mpi_process(comm)) +
-                             ".bin",
-                           std::ios::binary);
+        std::ifstream file(
+          directory + "/rank-" +
+            std::to_string(Utilities::MPI::this_mpi_process(comm)) + ".bin",
+          std::ios::binary);
         AssertThrow(file,
                     ExcMessage("Checkpoint: <" + directory +
                                "> has no file for this rank."));
@@ -400,41 +434,16 @@ namespace Sable
         refinement.grain_cell_weight == 1)
       return;
     refinement.record_grains(fv, state);
-    std::vector<Vector<double>> fields(dim + 2,
-                                       Vector<double>(
-                                         triangulation.n_active_cells()));
-    for (unsigned int i = 0; i < fv.cells.size(); ++i)
-      if (fv.cells[i].owned)
-        {
-          const unsigned int a = fv.cells[i].iterator->active_cell_index();
-          fields[0][a]         = state.phi[i];
-          for (unsigned int d = 0; d < dim; ++d)
-            fields[1 + d][a] = state.velocity[i][d];
-          fields[dim + 1][a] = state.pressure[i];
-        }
-    std::vector<const Vector<double> *> in;
-    for (const auto &f : fields)
-      in.push_back(&f);
+    const auto fields = pack_fields(fv, state, triangulation.n_active_cells());
     FieldTransfer<dim> transfer(triangulation);
-    transfer.prepare_for_coarsening_and_refinement(in);
+    transfer.prepare_for_coarsening_and_refinement(const_pointers(fields));
     triangulation.repartition();
     rebuild();
-    std::vector<Vector<double>> moved(dim + 2,
-                                      Vector<double>(
-                                        triangulation.n_active_cells()));
-    std::vector<Vector<double> *> out;
-    for (auto &f : moved)
-      out.push_back(&f);
+    std::vector<Vector<double>> moved(
+      dim + 2, Vector<double>(triangulation.n_active_cells()));
+    auto out = pointers(moved);
     transfer.unpack(out);
-    for (unsigned int i = 0; i < fv.cells.size(); ++i)
-      if (fv.cells[i].owned)
-        {
-          const unsigned int a = fv.cells[i].iterator->active_cell_index();
-          state.phi[i]         = moved[0][a];
-          for (unsigned int d = 0; d < dim; ++d)
-            state.velocity[i][d] = moved[1 + d][a];
-          state.pressure[i] = moved[dim + 1][a];
-        }
+    unpack_fields(moved, fv, state);
     exchange.update(state.phi);
     exchange.update(state.velocity);
     exchange.update(state.pressure);

@@ -272,20 +272,20 @@ namespace Sable
     const double previous_volume = stats.last("solid_volume");
     {
       TimerOutput::Scope t(timer, "time step");
-      const double stable = granular.stable_time_step(fv, state, comm);
-      const double left   = run_parameters.end_time - state.time;
-      state.dt            = std::min(stable * dt_factor, left);
+      const double       stable = granular.stable_time_step(fv, state, comm);
+      const double       left   = run_parameters.end_time - state.time;
+      state.dt                  = std::min(stable * dt_factor, left);
       // The last step may be short; any other below the minimum means the
       // flow (or the retries) drove dt to nothing.
       if (state.dt < run_parameters.min_time_step &&
           left > run_parameters.min_time_step)
         throw StepFailure(
-          "Time stepping: the time step collapsed to " +
-          six_digits(state.dt) + " s < Minimum time step = " +
-          six_digits(run_parameters.min_time_step) + " s at step " +
-          std::to_string(state.step + 1) + " (t = " + six_digits(state.time) +
-          " s; the stable step is " + six_digits(stable) +
-          " s, the retry factor " + six_digits(dt_factor) + ")" +
+          "Time stepping: the time step collapsed to " + six_digits(state.dt) +
+            " s < Minimum time step = " +
+            six_digits(run_parameters.min_time_step) + " s at step " +
+            std::to_string(state.step + 1) + " (t = " + six_digits(state.time) +
+            " s; the stable step is " + six_digits(stable) +
+            " s, the retry factor " + six_digits(dt_factor) + ")" +
             (last_failure.empty() ? std::string() :
                                     "; the last failed step: " + last_failure),
           false);
@@ -362,17 +362,17 @@ namespace Sable
         TimerOutput::Scope t(timer, "mesh refinement");
         if (refinement.mark(triangulation, fv, state, run_parameters, p_ref))
           refinement.record_grains(fv, state);
-          drift = refinement.execute(
-            triangulation,
-            fv,
-            state,
-            run_parameters,
-            [this]() { rebuild(); },
-            [this](State<dim> &s) {
-              exchange.update(s.phi);
-              exchange.update(s.velocity);
-              exchange.update(s.pressure);
-            });
+        drift = refinement.execute(
+          triangulation,
+          fv,
+          state,
+          run_parameters,
+          [this]() { rebuild(); },
+          [this](State<dim> &s) {
+            exchange.update(s.phi);
+            exchange.update(s.velocity);
+            exchange.update(s.pressure);
+          });
       }
     {
       TimerOutput::Scope t(timer, "statistics and postprocessing");
@@ -471,9 +471,9 @@ namespace Sable
         resume_from = checkpoints->latest();
         AssertThrow(!resume_from.empty() ||
                       checkpoint_parameters.resume == ResumeMode::automatic,
-                    ExcMessage("Checkpointing/Resume computation = true, but <" +
-                               checkpoints->path() +
-                               "> holds no complete checkpoint."));
+                    ExcMessage(
+                      "Checkpointing/Resume computation = true, but <" +
+                      checkpoints->path() + "> holds no complete checkpoint."));
       }
     // A fresh run replaces the checkpoints of an earlier one once it writes
     // its own; a killed run's incomplete ones go in any case.
@@ -551,17 +551,16 @@ namespace Sable
         for (unsigned int c = 0; c < fv.cells.size(); ++c)
           mine += fv.cells[c].owned && state.phi[c] > 0;
         const auto mm = Utilities::MPI::min_max_avg(double(mine), comm);
-        pcout << "  partition: cells with grains per rank " << mm.min
-              << " to " << mm.max << " (Mesh refinement/Grain cell weight = "
+        pcout << "  partition: cells with grains per rank " << mm.min << " to "
+              << mm.max << " (Mesh refinement/Grain cell weight = "
               << refinement.grain_cell_weight << ")" << std::endl;
       }
     if (!resume_from.empty())
       pcout << "  resumed from " << resume_from << " at step " << state.step
             << ", t = " << state.time << " s" << std::endl;
     if (removed > 0)
-      pcout << "  removed " << removed
-            << " checkpoint(s) of an earlier run in " << checkpoints->path()
-            << std::endl;
+      pcout << "  removed " << removed << " checkpoint(s) of an earlier run in "
+            << checkpoints->path() << std::endl;
 
     if (resume_from.empty())
       {
@@ -575,7 +574,7 @@ namespace Sable
            state.step < run_parameters.max_steps)
       {
         // The last good state, to repeat a failed step from.
-        const State<dim>  good = state;
+        const State<dim>   good = state;
         std::ostringstream warm_start;
         {
           Archive archive(warm_start);
@@ -604,11 +603,10 @@ namespace Sable
                            std::string()));
               dt_factor *= run_parameters.retry_factor;
               last_failure = failure.what();
-              pcout << "  step " << state.step + 1 << " failed: "
-                    << failure.what() << "; retry "
-                    << step_retries + 1 << " of "
-                    << run_parameters.max_retries << " with dt x "
-                    << dt_factor << std::endl;
+              pcout << "  step " << state.step + 1
+                    << " failed: " << failure.what() << "; retry "
+                    << step_retries + 1 << " of " << run_parameters.max_retries
+                    << " with dt x " << dt_factor << std::endl;
             }
         // Good steps earn the time step back.
         dt_factor = std::min(1., 2 * dt_factor);
@@ -690,11 +688,10 @@ namespace Sable
         where = "; writing its checkpoint failed too: " + std::string(e.what());
       }
     AssertThrow(false,
-                ExcMessage(why + ". The run stops at t = " +
-                           six_digits(state.time) + " s (step " +
-                           std::to_string(state.step) +
-                           "); the output holds this last good state" +
-                           where + "."));
+                ExcMessage(
+                  why + ". The run stops at t = " + six_digits(state.time) +
+                  " s (step " + std::to_string(state.step) +
+                  "); the output holds this last good state" + where + "."));
     std::abort(); // not reached
   }
 

@@ -124,14 +124,8 @@ namespace Sable
           // scale invariant: on the raw matrix (entries ~ dt^2 / rho, 1e-12
           // here) AMG-CG needed 84-179 iterations, growing with the mesh;
           // scaled, 16-19 at every size (doc/performance.md).
-          double largest = 0;
-          for (unsigned int c = 0; c < geometry.cells.size(); ++c)
-            if (geometry.cells[c].owned && mask[c])
-              largest = std::max(largest,
-                                 static_cast<double>(
-                                   qp.diagonal[geometry.cells[c].dof]));
-          largest            = Utilities::MPI::max(largest, comm);
-          const double scale = largest > 0 ? 1. / largest : 1.;
+          const double largest = qp.largest_diagonal(mask);
+          const double scale   = largest > 0 ? 1. / largest : 1.;
           active_matrix *= scale;
           unsigned int n_active = 0;
           for (unsigned int c = 0; c < geometry.cells.size(); ++c)

@@ -63,6 +63,19 @@ namespace Sable
   }
 
   template <int dim>
+  double
+  QuadraticProgram<dim>::largest_diagonal(const std::vector<bool> &mask) const
+  {
+    double largest = 0;
+    for (unsigned int c = 0; c < geometry->cells.size(); ++c)
+      if (geometry->cells[c].owned && mask[c])
+        largest =
+          std::max(largest,
+                   static_cast<double>(diagonal[geometry->cells[c].dof]));
+    return Utilities::MPI::max(largest, communicator);
+  }
+
+  template <int dim>
   void
   QuadraticProgram<dim>::assemble(const PressureSystem<dim> &system_)
   {

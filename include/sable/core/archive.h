@@ -64,7 +64,7 @@ namespace Sable
     operator&(std::string &s)
     {
       std::uint64_t n = s.size();
-      *this &n;
+      *this        &n;
       s.resize(n);
       if (in)
         in->read(s.data(), n);
@@ -97,7 +97,7 @@ namespace Sable
     operator&(std::vector<T> &v)
     {
       std::uint64_t n = v.size();
-      *this &n;
+      *this        &n;
       v.resize(n);
       for (auto &x : v)
         *this &x;
@@ -109,7 +109,7 @@ namespace Sable
     operator&(std::vector<bool> &v)
     {
       std::vector<char> c(v.begin(), v.end());
-      *this &c;
+      *this            &c;
       v.assign(c.begin(), c.end());
       return *this;
     }

@@ -5,13 +5,12 @@
 #include <deal.II/distributed/tria.h>
 #include <deal.II/lac/vector.h>
 
-#include <boost/signals2/connection.hpp>
-
 #include <sable/core/parameters.h>
 #include <sable/core/plugin_registry.h>
 #include <sable/core/state.h>
 #include <sable/mesh/finite_volume_geometry.h>
 
+#include <boost/signals2/connection.hpp>
 #include <functional>
 #include <memory>
 #include <vector>
@@ -120,8 +119,8 @@ namespace Sable
 
   private:
     /** Per active cell index: whether it held grains at record_grains(). */
-    std::vector<char>                     grains;
-    boost::signals2::scoped_connection    weight_connection;
+    std::vector<char>                  grains;
+    boost::signals2::scoped_connection weight_connection;
     double refine_threshold = 0.05, coarsen_threshold = 0.01;
     std::vector<std::unique_ptr<RefinementCriterion<dim>>> criteria;
   };

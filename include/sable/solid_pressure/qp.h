@@ -55,6 +55,14 @@ namespace Sable
     dealii::TrilinosWrappers::MPI::Vector rhs;
     /** V phi_max per cell: the scale of A p - b. */
     dealii::TrilinosWrappers::MPI::Vector volume_scale;
+    /**
+     * The largest diagonal entry of A over the cells where @p mask is set
+     * (all ranks), or 0: the scale that brings the masked system to entries
+     * of order one (see the active-set solver).
+     */
+    double
+    largest_diagonal(const std::vector<bool> &mask) const;
+
     /** The diagonal of A (from the last unmasked assembly). */
     dealii::TrilinosWrappers::MPI::Vector diagonal;
 
