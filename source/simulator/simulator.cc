@@ -45,10 +45,12 @@ namespace Sable
   Simulator<dim>::Simulator(ParameterHandler &prm, const MPI_Comm comm)
     : comm(comm)
     , pcout(std::cout, Utilities::MPI::this_mpi_process(comm) == 0)
+    // Only the vertex level balance, which p4est enforces globally: deal.II's
+    // island smoothing acts on each rank's part alone and made the adapted
+    // mesh depend on the partition (volume_amr: 474 or 477 cells at its first
+    // adaptation on 2 ranks, by the partition weights).
     , triangulation(comm,
-                    typename Triangulation<dim>::MeshSmoothing(
-                      Triangulation<dim>::smoothing_on_refinement |
-                      Triangulation<dim>::smoothing_on_coarsening))
+                    Triangulation<dim>::limit_level_difference_at_vertices)
     , fe(0)
     , dof_handler(triangulation)
     , timer(comm, pcout, TimerOutput::never, TimerOutput::wall_times)
