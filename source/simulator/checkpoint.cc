@@ -379,10 +379,7 @@ namespace Sable
     AssertThrow(fs::exists(mesh) && fs::exists(directory + "/run.bin"),
                 ExcMessage("Checkpoint: <" + directory +
                            "> is incomplete (no mesh or run.bin)."));
-    refinement.detach_partition_weights();
     triangulation.load(mesh);
-    if (refinement.grain_cell_weight > 1)
-      refinement.attach_partition_weights(triangulation);
     rebuild();
 
     FieldTransfer<dim>          transfer(triangulation);
@@ -391,9 +388,7 @@ namespace Sable
     auto out = pointers(fields);
     transfer.deserialize(out);
     unpack_fields(fields, fv, state);
-    exchange.update(state.phi);
-    exchange.update(state.velocity);
-    exchange.update(state.pressure);
+    update_ghosts();
 
     // Every rank reads the run data (rank 0 wrote it).
     {
@@ -401,9 +396,9 @@ namespace Sable
       Archive       archive(file);
       serialize_run(archive);
     }
-    // The friction warm start belongs to one partition: on another number
-    // of ranks it is dropped (the first step then starts its stick/slip
-    // iteration afresh; results agree to the solver tolerances).
+    // The friction warm start belongs to one partition: it is kept on one
+    // rank (or without partition weights) on the same number of ranks, and
+    // dropped after the repartition otherwise, as the writer dropped it.
     const unsigned int ranks = Utilities::MPI::n_mpi_processes(comm);
     repartition_by_grains();
     if (saved_ranks == ranks &&
@@ -444,9 +439,7 @@ namespace Sable
     auto out = pointers(moved);
     transfer.unpack(out);
     unpack_fields(moved, fv, state);
-    exchange.update(state.phi);
-    exchange.update(state.velocity);
-    exchange.update(state.pressure);
+    update_ghosts();
   }
 
   template void

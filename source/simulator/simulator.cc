@@ -189,6 +189,13 @@ namespace Sable
                   "Initial condition: phi_s = " + std::to_string(worst) +
                   " exceeds Material/Maximum packing fraction = " +
                   std::to_string(run_parameters.phi_max) + "."));
+    update_ghosts();
+  }
+
+  template <int dim>
+  void
+  Simulator<dim>::update_ghosts()
+  {
     exchange.update(state.phi);
     exchange.update(state.velocity);
     exchange.update(state.pressure);
@@ -363,18 +370,16 @@ namespace Sable
       {
         TimerOutput::Scope t(timer, "mesh refinement");
         if (refinement.mark(triangulation, fv, state, run_parameters, p_ref))
-          refinement.record_grains(fv, state);
-        drift = refinement.execute(
-          triangulation,
-          fv,
-          state,
-          run_parameters,
-          [this]() { rebuild(); },
-          [this](State<dim> &s) {
-            exchange.update(s.phi);
-            exchange.update(s.velocity);
-            exchange.update(s.pressure);
-          });
+          {
+            refinement.record_grains(fv, state);
+            drift = refinement.execute(
+              triangulation,
+              fv,
+              state,
+              run_parameters,
+              [this]() { rebuild(); },
+              [this](State<dim> &) { update_ghosts(); });
+          }
       }
     {
       TimerOutput::Scope t(timer, "statistics and postprocessing");

@@ -93,17 +93,6 @@ namespace Sable
     attach_partition_weights(
       dealii::parallel::distributed::Triangulation<dim> &tria);
 
-    /**
-     * Stop weighing (before loading a checkpoint: a load with weights
-     * attached would repartition by them, and the grains are not known
-     * yet; the checkpoint's own partition is the right one).
-     */
-    void
-    detach_partition_weights()
-    {
-      weight_connection.disconnect();
-    }
-
     /** Note which owned cells hold grains, for the next repartition. */
     void
     record_grains(const FiniteVolumeGeometry<dim> &geometry,

@@ -79,6 +79,9 @@ namespace Sable
   private:
     void
     rebuild();
+    /** Update the ghost entries of phi_s, v_s and p_s. */
+    void
+    update_ghosts();
     /**
      * Repartition by grain content now (the fields move with the cells):
      * on several ranks, before a checkpoint is written and after one is
