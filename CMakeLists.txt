@@ -38,6 +38,7 @@ set(SABLE_SOURCES
   source/mesh/finite_volume_geometry.cc
   source/mesh/refinement.cc
   source/rheology/friction_models.cc
+  source/drag/drag_laws.cc
   source/granular/initial_condition.cc
   source/granular/friction_solver.cc
   source/granular/granular_solver.cc
@@ -45,6 +46,8 @@ set(SABLE_SOURCES
   source/solid_pressure/solver.cc
   source/solid_pressure/ipopt.cc
   source/solid_pressure/active_set.cc
+  source/fluid/fluid_solver.cc
+  source/coupling/interphase.cc
   source/io/output.cc
   source/io/postprocessors.cc
   source/io/flow_postprocessors.cc

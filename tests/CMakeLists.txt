@@ -18,6 +18,7 @@ add_subdirectory(solid_pressure)
 add_subdirectory(input)
 add_subdirectory(friction)
 add_subdirectory(checkpoint)
+add_subdirectory(fluid)
 
 # The parameter reference in doc/ is generated from the code; it must match.
 add_test(NAME doc.parameter_reference

@@ -96,6 +96,12 @@ namespace Sable
                         "Density of the interstitial fluid rho_f, in kg/m^3. "
                         "Without a fluid solver it only adds the buoyancy "
                         "-phi_s rho_f g of a fluid at hydrostatic rest.");
+      prm.declare_entry("Fluid viscosity",
+                        "1.8e-5",
+                        Patterns::Double(1e-12),
+                        "Dynamic viscosity of the fluid mu_f, in Pa s (air "
+                        "1.8e-5, water 1e-3): used by the fluid solver, the "
+                        "drag laws and the Stokes number.");
       prm.declare_entry("Maximum packing fraction",
                         "0.6",
                         Patterns::Double(0.01, 1.),
@@ -157,6 +163,7 @@ namespace Sable
     grain_density               = prm.get_double("Grain density");
     grain_diameter              = prm.get_double("Grain diameter");
     fluid_density               = prm.get_double("Fluid density");
+    fluid_viscosity             = prm.get_double("Fluid viscosity");
     phi_max                     = prm.get_double("Maximum packing fraction");
     gravity_magnitude           = prm.get_double("Gravity magnitude");
     const std::string direction = prm.get("Gravity direction");

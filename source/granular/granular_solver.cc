@@ -31,8 +31,13 @@ namespace Sable
     for (unsigned int c = 0; c < geometry.cells.size(); ++c)
       if (geometry.cells[c].owned && state.phi[c] > 0)
         {
-          // The face speeds of the next step are at most |v| + |g| dt.
-          const double speed = state.velocity[c].norm() + gain;
+          // The face speeds of the next step are at most |v| + |g| dt, or
+          // the fluid's speed where the drag pulls the grains along.
+          double speed = state.velocity[c].norm() + gain;
+          if (forcing)
+            speed = std::max(speed, forcing->fluid_velocity[c].norm()) +
+                    forcing->pressure_acceleration[c].norm() *
+                      run.max_time_step;
           if (speed > 0)
             dt = std::min(dt, run.cfl_number * geometry.cells[c].h / speed);
         }
@@ -62,6 +67,9 @@ namespace Sable
     bflux_pred.assign(nbf, 0.);
     system.interior_transmissibility.assign(nfaces, 0.);
     system.boundary_transmissibility.assign(nbf, 0.);
+    relax.assign(nfaces, 1.);
+    fluid_push.assign(nfaces, 0.);
+    brelax.assign(nbf, 1.);
 
     for (unsigned int i = 0; i < nfaces; ++i)
       {
@@ -77,7 +85,28 @@ namespace Sable
         // g.x between the centroids.
         const Tensor<1, dim> v =
           (pa * state.velocity[f.a] + pb * state.velocity[f.b]) / (pa + pb);
-        const double u  = f.normal * v + dt * (gravity * f.direction);
+        double u = f.normal * v + dt * (gravity * f.direction);
+        if (forcing)
+          {
+            // Implicit drag toward the fluid, mass-weighted like v, and the
+            // fluid pressure as a difference between the centroids (the
+            // operator of gravity and of p_s).
+            const auto  &F = *forcing;
+            const double k =
+              (pa * F.drag_rate[f.a] + pb * F.drag_rate[f.b]) / (pa + pb);
+            const double ks = (pa * F.stabilisation_rate[f.a] +
+                               pb * F.stabilisation_rate[f.b]) /
+                              (pa + pb);
+            const Tensor<1, dim> vf =
+              (pa * F.fluid_velocity[f.a] + pb * F.fluid_velocity[f.b]) /
+              (pa + pb);
+            fluid_push[i] =
+              -(F.pressure[f.b] - F.pressure[f.a]) / (rho * f.distance);
+            relax[i] = 1. / (1. + dt * (k + ks));
+            u        = (u + dt * k * (f.normal * vf) + dt * fluid_push[i] +
+                 dt * ks * (f.normal * v)) *
+                relax[i];
+          }
         const double up = (u > 0 ? pa : pb);
         u_pred[i]       = u;
         flux_pred[i]    = up * u * f.area;
@@ -92,7 +121,7 @@ namespace Sable
         const double pushed = up + (std::max(other, up) - up) * blend;
         // A free surface only where one side holds much more than the other.
         surface[i] = blend * (1. - up / std::max(other, up));
-        weight[i]  = pushed / (rho * pmax);
+        weight[i]  = pushed / (rho * pmax) * relax[i];
         // Ghost-fluid free surface: between a cell that bears load (p_s > 0
         // in the last step) and one that does not, p_s = 0 holds at the
         // surface inside the unloaded cell, at the height its fill gives
@@ -122,22 +151,32 @@ namespace Sable
       {
         const auto  &f  = geometry.boundary_faces[j];
         const double pa = state.phi[f.a];
+        // The cell's own predicted normal velocity, with the implicit drag.
+        double u = f.normal * state.velocity[f.a] + dt * (gravity * f.direction);
+        if (forcing)
+          {
+            const auto &F = *forcing;
+            const double ks = F.stabilisation_rate[f.a];
+            brelax[j] = 1. / (1. + dt * (F.drag_rate[f.a] + ks));
+            u = (u + dt * f.normal *
+                       (F.drag_rate[f.a] * F.fluid_velocity[f.a] +
+                        F.pressure_acceleration[f.a] +
+                        ks * state.velocity[f.a])) *
+                brelax[j];
+          }
         switch (f.kind)
           {
             case BoundaryKind::wall:
-              bu_pred[j] =
-                f.normal * state.velocity[f.a] + dt * (gravity * f.direction);
+              bu_pred[j] = u;
               break;
             case BoundaryKind::open:
               if (pa > empty)
                 {
-                  const double u = f.normal * state.velocity[f.a] +
-                                   dt * (gravity * f.direction);
                   bu_pred[j] = u;
                   // Nothing enters through an open boundary.
                   bflux_pred[j] = pa * std::max(u, 0.) * f.area;
                   system.boundary_transmissibility[j] =
-                    dt * dt * f.area / (rho * f.distance);
+                    dt * dt * f.area * brelax[j] / (rho * f.distance);
                 }
               break;
             case BoundaryKind::inflow:
@@ -221,10 +260,12 @@ namespace Sable
           continue;
         const double dp = -dt * (p[f.b] - p[f.a]) / (rho * pmax * distance[i]);
         flux[i] += weight[i] * rho * pmax * dp * f.area;
+        // The weight carries the drag's relaxation; so does the impulse.
+        const double dp_relaxed = dp * relax[i];
         // The velocity of the predictor's upwind material after the
         // correction, from the fraction of its predicted flux that is left:
         // between 0 (stopped, or pushed back) and u~.
-        du[i]               = dp;
+        du[i]               = dp_relaxed;
         const double f_pred = flux_pred[i];
         const double left   = f_pred != 0 ? flux[i] / f_pred : 1.;
         u_material[i]       = std::clamp(left, 0., 1.) * u_pred[i];
@@ -235,7 +276,8 @@ namespace Sable
         const auto &f = geometry.boundary_faces[j];
         if (f.kind == BoundaryKind::open && state.phi[f.a] > empty)
           {
-            const double d = dt * p[f.a] / (rho * state.phi[f.a] * f.distance);
+            const double d = dt * p[f.a] / (rho * state.phi[f.a] * f.distance) *
+                             brelax[j];
             bdu[j]         = d;
             // The pressure moves the cell's own material out: phi_a d |f|.
             bflux[j] += state.phi[f.a] * d * f.area;
@@ -255,7 +297,20 @@ namespace Sable
         v_new[c] = state.velocity[c];
         if (state.phi[c] <= 0)
           continue;
-        v_new[c] += dt * gravity;
+        // The implicit drag relaxes toward the fluid's velocity.
+        double k_c = 0, ks_c = 0;
+        if (forcing)
+          {
+            k_c      = forcing->drag_rate[c];
+            ks_c     = forcing->stabilisation_rate[c];
+            v_new[c] = (v_new[c] + dt * (gravity +
+                                         forcing->pressure_acceleration[c] +
+                                         k_c * forcing->fluid_velocity[c] +
+                                         ks_c * state.velocity[c])) /
+                       (1. + dt * (k_c + ks_c));
+          }
+        else
+          v_new[c] += dt * gravity;
         Tensor<2, dim> M;
         Tensor<1, dim> r;
         double         largest = 0;
@@ -280,8 +335,13 @@ namespace Sable
             // (inelastic contact: a thin layer landing on a bed, grains
             // falling onto slower ones); material that moves away only feels
             // the pressure impulse. At rest both give the same impulse.
-            const double own =
+            double own =
               f.normal * state.velocity[c] + dt * (gravity * f.direction);
+            if (forcing)
+              own = (own + dt * (k_c * (f.normal * forcing->fluid_velocity[c]) +
+                                 fluid_push[i] +
+                                 ks_c * (f.normal * state.velocity[c]))) /
+                    (1. + dt * (k_c + ks_c));
             const double final_velocity =
               u_pred[i] + du[i] +
               surface[i] * (u_material[i] - u_pred[i] - du[i]);
@@ -374,6 +434,7 @@ namespace Sable
         const double   phi_new = phi_old - dt * dphi / V;
         Tensor<1, dim> m       = phi_old * v_new[c] - dt * dm / V;
         state.phi[c]           = phi_new;
+        state.solid_rate[c]    = (phi_new - phi_old) / dt;
         // In (nearly) empty cells v_s is undefined: divide the momentum with
         // a floor, so that traces of grains carry no velocity of their own.
         state.velocity[c] = m / std::max(phi_new, empty);

@@ -25,7 +25,8 @@ namespace Sable
   void
   FieldOutput<dim>::write(const DoFHandler<dim>           &dof_handler,
                           const FiniteVolumeGeometry<dim> &geometry,
-                          const State<dim>                &state)
+                          const State<dim>                &state,
+                          const std::function<void(DataOut<dim> &)> &extra)
   {
     if (format == OutputFormat::none)
       {
@@ -62,6 +63,8 @@ namespace Sable
     data_out.add_data_vector(subdomain,
                              "subdomain",
                              DataOut<dim>::type_cell_data);
+    if (extra)
+      extra(data_out);
     data_out.build_patches();
 
     if (format == OutputFormat::vtu)

@@ -322,11 +322,14 @@ namespace Sable
     State<dim>                                &state,
     const RunParameters                       &run,
     const std::function<void()>               &rebuild,
-    const std::function<void(State<dim> &)>   &exchange) const
+    const std::function<void(State<dim> &)>   &exchange,
+    const std::function<void()>               &attach) const
   {
     const MPI_Comm comm = tria.get_communicator();
-    // Fields per active cell: phi, phi v (momentum per volume), p.
-    const unsigned int          nfields = dim + 2;
+    // Fields per active cell: phi, phi v (momentum per volume), p and
+    // d(phi)/dt (whose volume-weighted mean keeps the rate of the solid
+    // volume, as phi's keeps the volume).
+    const unsigned int          nfields = dim + 3;
     std::vector<Vector<double>> in(nfields,
                                    Vector<double>(tria.n_active_cells()));
     double                      volume_before = 0;
@@ -339,6 +342,7 @@ namespace Sable
           for (unsigned int d = 0; d < dim; ++d)
             in[1 + d][a] = state.phi[i] * state.velocity[i][d];
           in[dim + 1][a] = state.pressure[i];
+          in[dim + 2][a] = state.solid_rate[i];
           volume_before += state.phi[i] * geometry.cells[i].volume;
         }
     volume_before = Utilities::MPI::sum(volume_before, comm);
@@ -365,6 +369,8 @@ namespace Sable
     for (const auto &v : in)
       in_ptr.push_back(&v);
     transfer.prepare_for_coarsening_and_refinement(in_ptr);
+    if (attach)
+      attach();
     tria.execute_coarsening_and_refinement();
     rebuild();
 
@@ -386,7 +392,8 @@ namespace Sable
           state.phi[i]     = phi;
           for (unsigned int d = 0; d < dim; ++d)
             state.velocity[i][d] = phi > 0 ? out[1 + d][a] / phi : 0.;
-          state.pressure[i] = out[dim + 1][a];
+          state.pressure[i]   = out[dim + 1][a];
+          state.solid_rate[i] = out[dim + 2][a];
           volume_after += phi * geometry.cells[i].volume;
         }
     volume_after         = Utilities::MPI::sum(volume_after, comm);

@@ -200,7 +200,7 @@ namespace Sable
   namespace
   {
     /**
-     * The cell data: phi, v (dim), p per active cell. Only serialised (the
+     * The cell data: phi, v (dim), p, d(phi)/dt per active cell. Only serialised (the
      * mesh does not change between save and load), so the default
      * strategies never act.
      */
@@ -208,14 +208,18 @@ namespace Sable
     using FieldTransfer =
       parallel::distributed::CellDataTransfer<dim, dim, Vector<double>>;
 
-    /** phi, v (dim), p of the owned cells, by active cell index. */
+    /** phi, v (dim), p, d(phi)/dt per cell. */
+    template <int dim>
+    constexpr unsigned int n_fields = dim + 3;
+
+    /** phi, v (dim), p, d(phi)/dt of the owned cells, by active cell index. */
     template <int dim>
     std::vector<Vector<double>>
     pack_fields(const FiniteVolumeGeometry<dim> &fv,
                 const State<dim>                &state,
                 const unsigned int               n_active_cells)
     {
-      std::vector<Vector<double>> fields(dim + 2,
+      std::vector<Vector<double>> fields(n_fields<dim>,
                                          Vector<double>(n_active_cells));
       for (unsigned int i = 0; i < fv.cells.size(); ++i)
         if (fv.cells[i].owned)
@@ -225,6 +229,7 @@ namespace Sable
             for (unsigned int d = 0; d < dim; ++d)
               fields[1 + d][a] = state.velocity[i][d];
             fields[dim + 1][a] = state.pressure[i];
+            fields[dim + 2][a] = state.solid_rate[i];
           }
       return fields;
     }
@@ -243,7 +248,8 @@ namespace Sable
             state.phi[i]         = fields[0][a];
             for (unsigned int d = 0; d < dim; ++d)
               state.velocity[i][d] = fields[1 + d][a];
-            state.pressure[i] = fields[dim + 1][a];
+            state.pressure[i]   = fields[dim + 1][a];
+            state.solid_rate[i] = fields[dim + 2][a];
           }
     }
 
@@ -277,7 +283,7 @@ namespace Sable
     }
 
     /** Format tag of the files: bump it when their layout changes. */
-    constexpr unsigned int format_version = 1;
+    constexpr unsigned int format_version = 2;
   } // namespace
 
   template <int dim>
@@ -293,6 +299,14 @@ namespace Sable
                            std::to_string(dimension) + ", not " +
                            std::to_string(dim) + "."));
     saved_ranks = ranks;
+    bool with_fluid = fluid.enabled();
+    archive &with_fluid;
+    AssertThrow(with_fluid == fluid.enabled(),
+                ExcMessage(std::string("Checkpoint: written ") +
+                           (with_fluid ? "with" : "without") +
+                           " the fluid phase, but Fluid/Enabled = " +
+                           (fluid.enabled() ? "true" : "false") +
+                           "; a resumed run must keep it."));
     archive &state.time &state.dt                &state
       .step &next_output_time &qp_iterations_max &dt_factor;
     stats.serialize(archive);
@@ -325,7 +339,10 @@ namespace Sable
     const auto fields = pack_fields(fv, state, triangulation.n_active_cells());
     FieldTransfer<dim> transfer(triangulation);
     transfer.prepare_for_serialization(const_pointers(fields));
+    if (fluid.enabled())
+      fluid.prepare_for_serialization();
     triangulation.save(tmp + "/mesh");
+    fluid.end_serialization();
 
     // A test of the atomic write: die (as kill -9 would) with the mesh on
     // disk but the rest missing, at the N-th checkpoint of this process.
@@ -379,23 +396,26 @@ namespace Sable
     AssertThrow(fs::exists(mesh) && fs::exists(directory + "/run.bin"),
                 ExcMessage("Checkpoint: <" + directory +
                            "> is incomplete (no mesh or run.bin)."));
-    triangulation.load(mesh);
-    rebuild();
-
-    FieldTransfer<dim>          transfer(triangulation);
-    std::vector<Vector<double>> fields(
-      dim + 2, Vector<double>(triangulation.n_active_cells()));
-    auto out = pointers(fields);
-    transfer.deserialize(out);
-    unpack_fields(fields, fv, state);
-    update_ghosts();
-
-    // Every rank reads the run data (rank 0 wrote it).
+    // Every rank reads the run data (rank 0 wrote it), first: it says what
+    // the mesh carries.
     {
       std::ifstream file(directory + "/run.bin", std::ios::binary);
       Archive       archive(file);
       serialize_run(archive);
     }
+    triangulation.load(mesh);
+    rebuild();
+
+    FieldTransfer<dim>          transfer(triangulation);
+    std::vector<Vector<double>> fields(
+      n_fields<dim>, Vector<double>(triangulation.n_active_cells()));
+    auto out = pointers(fields);
+    transfer.deserialize(out);
+    unpack_fields(fields, fv, state);
+    if (fluid.enabled())
+      fluid.deserialize();
+    update_ghosts();
+
     // The friction warm start belongs to one partition: it is kept on one
     // rank (or without partition weights) on the same number of ranks, and
     // dropped after the repartition otherwise, as the writer dropped it.
@@ -432,10 +452,12 @@ namespace Sable
     const auto fields = pack_fields(fv, state, triangulation.n_active_cells());
     FieldTransfer<dim> transfer(triangulation);
     transfer.prepare_for_coarsening_and_refinement(const_pointers(fields));
+    if (fluid.enabled())
+      fluid.prepare_for_mesh_change();
     triangulation.repartition();
     rebuild();
     std::vector<Vector<double>> moved(
-      dim + 2, Vector<double>(triangulation.n_active_cells()));
+      n_fields<dim>, Vector<double>(triangulation.n_active_cells()));
     auto out = pointers(moved);
     transfer.unpack(out);
     unpack_fields(moved, fv, state);

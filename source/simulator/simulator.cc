@@ -36,6 +36,8 @@ namespace Sable
     InitialConditionParameters::declare_parameters(prm);
     SolidPressureParameters::declare_parameters(prm);
     FrictionSolver<2>::declare_parameters(prm);
+    FluidSolver<2>::declare_parameters(prm);
+    Interphase<2>::declare_parameters(prm);
     AdaptiveRefinement<2>::declare_parameters(prm);
     declare_postprocessor_parameters(prm);
     CheckpointParameters::declare_parameters(prm);
@@ -127,6 +129,10 @@ namespace Sable
     granular.initialize(run_parameters, boundary_conditions);
     friction.parse_parameters(prm, run_parameters, boundary_conditions);
     granular.set_friction(&friction);
+    fluid.parse_parameters(prm, run_parameters);
+    interphase.parse_parameters(prm, run_parameters);
+    if (fluid.enabled())
+      granular.set_forcing(&forcing);
     for (const unsigned int id : boundary_conditions.inflow_boundaries())
       inflow_ids += (inflow_ids.empty() ? "" : ", ") + std::to_string(id);
     output.initialize(run_parameters);
@@ -154,6 +160,45 @@ namespace Sable
     friction.reinit(fv);
     pressure_vector.reinit(fv.owned_dofs, comm);
     state.resize(fv.cells.size());
+    if (fluid.enabled())
+      {
+        fluid.setup(triangulation, boundary_conditions);
+        fluid.finish_mesh_change();
+        interphase.update_fluid(fluid);
+        interphase.granular_forcing(fv, state, forcing);
+      }
+  }
+
+  template <int dim>
+  void
+  Simulator<dim>::solve_fluid()
+  {
+    interphase.update_fluid(fluid);
+    interphase.fluid_data(fv, state, fluid_data);
+    fluid_result =
+      fluid.solve(state.dt, state.time + state.dt, fluid_data);
+    if (!fluid_result.converged)
+      throw StepFailure("Fluid: the solve did not converge at step " +
+                        std::to_string(state.step + 1) +
+                        " (t = " + six_digits(state.time) +
+                        " s, dt = " + six_digits(state.dt) +
+                        " s): " + fluid_result.note);
+    fluid_iterations_max =
+      std::max(fluid_iterations_max, fluid_result.linear_iterations);
+    interphase.update_fluid(fluid);
+    interphase.granular_forcing(fv, state, forcing);
+  }
+
+  template <int dim>
+  void
+  Simulator<dim>::write_output()
+  {
+    if (fluid.enabled())
+      output.write(dof_handler, fv, state, [this](DataOut<dim> &data_out) {
+        fluid.add_output(data_out);
+      });
+    else
+      output.write(dof_handler, fv, state);
   }
 
   template <int dim>
@@ -301,6 +346,13 @@ namespace Sable
       state.dt = std::max(state.dt, 1e-14 * run_parameters.max_time_step);
     }
     Timer phase;
+    if (fluid.enabled())
+      {
+        TimerOutput::Scope t(timer, "fluid");
+        solve_fluid();
+      }
+    step_times.fluid = phase.wall_time();
+    phase.restart();
     {
       TimerOutput::Scope t(timer, "granular predictor");
       granular.predict(fv, exchange, state, state.dt, pressure_system);
@@ -378,7 +430,15 @@ namespace Sable
               state,
               run_parameters,
               [this]() { rebuild(); },
-              [this](State<dim> &) { update_ghosts(); });
+              [this](State<dim> &) {
+                update_ghosts();
+                if (fluid.enabled())
+                  interphase.granular_forcing(fv, state, forcing);
+              },
+              [this]() {
+                if (fluid.enabled())
+                  fluid.prepare_for_mesh_change();
+              });
           }
       }
     {
@@ -388,7 +448,7 @@ namespace Sable
     if (state.time >= next_output_time - 1e-12 * run_parameters.end_time)
       {
         TimerOutput::Scope t(timer, "output");
-        output.write(dof_handler, fv, state);
+        write_output();
         next_output_time += run_parameters.output_interval;
       }
   }
@@ -443,6 +503,29 @@ namespace Sable
     stats.add("time_transport", state.step ? step_times.transport : 0.);
     stats.add("time_qp", state.step ? step_times.qp : 0.);
     stats.add("time_friction", state.step ? step_times.friction : 0.);
+    if (fluid.enabled())
+      {
+        stats.add("time_fluid", state.step ? step_times.fluid : 0.);
+        stats.add("fluid_iterations",
+                  state.step ? fluid_result.linear_iterations : 0);
+        stats.add("fluid_residual", state.step ? fluid_result.residual : 0.);
+        const double speed = fluid.max_speed();
+        stats.add("fluid_max_speed", speed);
+        // St = tau_s / tau_f, tau_f = L / V with L the domain height and V
+        // the largest fluid speed (paper section 2.3, with the 1/18).
+        stats.add("stokes_number",
+                  interphase.relaxation_time() * speed / geometry->height());
+        // Mean pressure and outward volume flux on every boundary id: the
+        // pressure drop and the superficial velocity of a bed.
+        interphase.fluid_data(fv, state, fluid_data);
+        for (const auto id : triangulation.get_boundary_ids())
+          {
+            double area = 0, mean = 0, flux = 0;
+            fluid.boundary_integrals(id, fluid_data, area, mean, flux);
+            stats.add("fluid_pressure_" + std::to_string(id), mean);
+            stats.add("fluid_outflux_" + std::to_string(id), flux);
+          }
+      }
     stats.add("wall_time", wall_clock.wall_time());
 
     // What entered minus what left through the boundary in this step.
@@ -547,10 +630,22 @@ namespace Sable
           << (qp_fallback ? ", fallback " + qp_fallback->describe() : "")
           << '\n'
           << "  friction: " << friction.describe() << '\n'
-          << "  Stokes number: no fluid phase in this run (dry grains"
-          << (run_parameters.fluid_density > 0 ? ", hydrostatic buoyancy only" :
-                                                 "")
-          << "), St = infinity\n"
+          << (fluid.enabled() ?
+                "  fluid: porosity-weighted Navier-Stokes (Q2-Q1, laminar), " +
+                  fluid.describe() + "; drag " + interphase.describe() +
+                  "\n  Stokes number St = tau_s / tau_f: tau_s = rho_s d^2 / "
+                  "(18 mu_f) = " +
+                  six_digits(interphase.relaxation_time()) +
+                  " s (the paper's rho_s d^2 / mu_f without the 1/18 would "
+                  "be 18x this), tau_f = H / V_f with H = " +
+                  six_digits(geometry->height()) +
+                  " m and V_f the largest fluid speed: column "
+                  "stokes_number\n" :
+                "  Stokes number: no fluid phase in this run (dry grains" +
+                  std::string(run_parameters.fluid_density > 0 ?
+                                ", hydrostatic buoyancy only" :
+                                "") +
+                  "), St = infinity\n")
           << "  output: " << run_parameters.output_directory << std::endl;
     if (Utilities::MPI::n_mpi_processes(comm) > 1)
       {
@@ -573,7 +668,7 @@ namespace Sable
       {
         stats.add("step", 0);
         record(0., QPResult(), 0.);
-        output.write(dof_handler, fv, state);
+        write_output();
         next_output_time = run_parameters.output_interval;
       }
 
@@ -582,6 +677,8 @@ namespace Sable
       {
         // The last good state, to repeat a failed step from.
         const State<dim>   good = state;
+        if (fluid.enabled())
+          fluid.remember();
         std::ostringstream warm_start;
         {
           Archive archive(warm_start);
@@ -596,6 +693,12 @@ namespace Sable
           catch (const StepFailure &failure)
             {
               state = good;
+              if (fluid.enabled())
+                {
+                  fluid.restore();
+                  interphase.update_fluid(fluid);
+                  interphase.granular_forcing(fv, state, forcing);
+                }
               {
                 std::istringstream in(warm_start.str());
                 Archive            archive(in);
@@ -647,7 +750,7 @@ namespace Sable
       }
     // The final state, unless the last step just wrote it.
     if (output.last_time() < state.time)
-      output.write(dof_handler, fv, state);
+      write_output();
     if (checkpoint_parameters.periodic() &&
         last_checkpoint_step != static_cast<long>(state.step))
       write_checkpoint();
@@ -682,7 +785,7 @@ namespace Sable
     // checkpoint, so the run can be resumed (with a smaller Maximum time
     // step, say) from there.
     if (output.last_time() < state.time)
-      output.write(dof_handler, fv, state);
+      write_output();
     std::string where;
     try
       {
@@ -724,6 +827,15 @@ namespace Sable
         << "max solid fraction: " << six(stats.last("max_solid_fraction"))
         << '\n'
         << "qp iterations per step: at most " << bucket << '\n';
+    if (fluid.enabled())
+      {
+        unsigned int fluid_bucket = 4;
+        while (fluid_bucket < fluid_iterations_max)
+          fluid_bucket *= 4;
+        out << "fluid iterations per step: at most " << fluid_bucket << '\n'
+            << "max fluid speed: " << six(stats.last("fluid_max_speed"))
+            << '\n';
+      }
     for (const auto &p : postprocessors)
       p->summary(out);
   }

@@ -21,6 +21,11 @@ namespace Sable
     std::vector<dealii::Tensor<1, dim>> velocity;
     /** Solid pressure p_s of the last step, in Pa. */
     std::vector<double> pressure;
+    /**
+     * d(phi_s)/dt of the last step, in 1/s (owned cells): the source of the
+     * fluid's continuity equation div(phi v) = d(phi_s)/dt.
+     */
+    std::vector<double> solid_rate;
 
     double       time = 0;
     double       dt   = 0;
@@ -33,6 +38,7 @@ namespace Sable
       phi.resize(n);
       velocity.resize(n);
       pressure.resize(n);
+      solid_rate.resize(n);
     }
   };
 } // namespace Sable

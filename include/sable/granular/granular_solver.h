@@ -35,6 +35,36 @@ namespace Sable
   };
 
   /**
+   * The forces of a fluid on the grains, per local cell of
+   * FiniteVolumeGeometry (owned cells and ghosts): the drag rate
+   * k = beta / (rho_s phi_s) (1/s), the fluid velocity the drag pulls the
+   * grains toward, the fluid pressure p (cell average, Pa) whose difference
+   * between centroids pushes on the faces, and the cell average of
+   * -grad p / rho_s (m/s^2). The drag is implicit: a step relaxes the grain
+   * velocity by 1 / (1 + dt (k + k_s)), in the predictor and in the pressure
+   * correction alike, so that a packed bed at rest in a fluid at rest stays an
+   * exact equilibrium.
+   */
+  template <int dim>
+  struct InterphaseForcing
+  {
+    std::vector<double> drag_rate;
+    /**
+     * The rate k_s (1/s) of the coupling stabilisation: the fluid's pressure
+     * and velocity answer a change of v_s within the step (in a confined
+     * suspension by -k phi_s / eps and -phi_s / eps per unit change), which
+     * the lagged fluid solution cannot know. That answer is taken implicitly,
+     * k_s (v^{n+1} - v^n) on both sides, so it vanishes in steady states;
+     * without it the partitioned step diverges above phi_s ~ 0.29 when
+     * dt k >> 1 (doc/theory.md).
+     */
+    std::vector<double> stabilisation_rate;
+    std::vector<dealii::Tensor<1, dim>> fluid_velocity;
+    std::vector<double>                 pressure;
+    std::vector<dealii::Tensor<1, dim>> pressure_acceleration;
+  };
+
+  /**
    * The granular phase: phi_s and the grain momentum cell-wise (DG0), the
    * projection on face-normal velocities. One step is
    *  1. predict(): face velocities u~ from the cell velocities plus gravity as
@@ -92,6 +122,16 @@ namespace Sable
     set_friction(FrictionSolver<dim> *friction_)
     {
       friction = friction_;
+    }
+
+    /**
+     * Add the fluid's forces in @p forcing_ (not owned; null: a dry run or a
+     * fluid at hydrostatic rest) to the following steps.
+     */
+    void
+    set_forcing(const InterphaseForcing<dim> *forcing_)
+    {
+      forcing = forcing_;
     }
 
     /** What the friction step of the last correction did. */
@@ -155,10 +195,16 @@ namespace Sable
     const BoundaryConditions<dim> *bc = nullptr;
     dealii::Tensor<1, dim>         gravity;
     FrictionSolver<dim>           *friction = nullptr;
+    const InterphaseForcing<dim>  *forcing  = nullptr;
     FrictionResult                 friction_result;
 
     // Per-face data of the current step.
     std::vector<double> u_pred, flux_pred, weight, distance;
+    /**
+     * 1 / (1 + dt k) of the implicit drag on each face (interior, boundary)
+     * and the fluid pressure's push on each interior face, in m/s^2.
+     */
+    std::vector<double> relax, brelax, fluid_push;
     /** How much of a free surface each face is (0: none, 1: fully). */
     std::vector<double> surface;
     std::vector<double> bu_pred, bflux_pred;

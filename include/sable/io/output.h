@@ -3,12 +3,14 @@
 
 #include <deal.II/base/data_out_base.h>
 #include <deal.II/dofs/dof_handler.h>
+#include <deal.II/numerics/data_out.h>
 
 #include <sable/core/archive.h>
 #include <sable/core/parameters.h>
 #include <sable/core/state.h>
 #include <sable/mesh/finite_volume_geometry.h>
 
+#include <functional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -28,11 +30,15 @@ namespace Sable
     void
     initialize(const RunParameters &run);
 
-    /** Write the fields of @p state at its time. */
+    /**
+     * Write the fields of @p state at its time; @p extra may add fields of
+     * other DoFHandlers on the same mesh (the fluid's).
+     */
     void
     write(const dealii::DoFHandler<dim>   &dof_handler,
           const FiniteVolumeGeometry<dim> &geometry,
-          const State<dim>                &state);
+          const State<dim>                &state,
+          const std::function<void(dealii::DataOut<dim> &)> &extra = {});
 
     /** Time of the last output (-1 before the first). */
     double

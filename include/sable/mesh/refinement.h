@@ -72,7 +72,9 @@ namespace Sable
     /**
      * Refine and coarsen the flagged cells, carrying @p state across.
      * @p rebuild sets up the DoFHandler, geometry and exchange for the new
-     * mesh. Returns the relative solid-volume drift before the correction.
+     * mesh. @p attach is called just before the mesh changes, for other
+     * fields (the fluid's) to attach their own transfer. Returns the relative
+     * solid-volume drift before the correction.
      */
     double
     execute(dealii::parallel::distributed::Triangulation<dim> &tria,
@@ -80,7 +82,8 @@ namespace Sable
             State<dim>                                        &state,
             const RunParameters                               &run,
             const std::function<void()>                       &rebuild,
-            const std::function<void(State<dim> &)>           &exchange) const;
+            const std::function<void(State<dim> &)>           &exchange,
+            const std::function<void()> &attach = {}) const;
 
     /**
      * Weigh the partition between MPI ranks by content: from now on every

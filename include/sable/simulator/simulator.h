@@ -12,6 +12,8 @@
 #include <sable/core/parameters.h>
 #include <sable/core/state.h>
 #include <sable/core/statistics.h>
+#include <sable/coupling/interphase.h>
+#include <sable/fluid/fluid_solver.h>
 #include <sable/granular/granular_solver.h>
 #include <sable/granular/initial_condition.h>
 #include <sable/io/output.h>
@@ -121,6 +123,12 @@ namespace Sable
            const double    drift);
     void
     write_testing_output() const;
+    /** The fluid step: drag and porosity from the grains, then VANS. */
+    void
+    solve_fluid();
+    /** Write the fields (with the fluid's when it is solved). */
+    void
+    write_output();
 
     MPI_Comm                                          comm;
     dealii::ConditionalOStream                        pcout;
@@ -147,6 +155,13 @@ namespace Sable
     std::unique_ptr<SolidPressureSolver<dim>> qp_solver, qp_fallback;
     dealii::TrilinosWrappers::MPI::Vector     pressure_vector;
 
+    FluidSolver<dim>       fluid;
+    Interphase<dim>        interphase;
+    FluidCellData<dim>     fluid_data;
+    InterphaseForcing<dim> forcing;
+    FluidResult            fluid_result;
+    unsigned int           fluid_iterations_max = 0;
+
     AdaptiveRefinement<dim>                          refinement;
     std::vector<std::unique_ptr<Postprocessor<dim>>> postprocessors;
     FieldOutput<dim>                                 output;
@@ -167,7 +182,7 @@ namespace Sable
     /** Wall time of the phases of the last step (rank 0's clock), in s. */
     struct
     {
-      double transport = 0, qp = 0, friction = 0;
+      double transport = 0, qp = 0, friction = 0, fluid = 0;
     } step_times;
     /** Retries of the current step. */
     unsigned int step_retries = 0;

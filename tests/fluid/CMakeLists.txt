@@ -1,0 +1,15 @@
+deal_ii_pickup_tests()
+
+# Settling against the drag law (tests/fluid/settling.py solves the balance
+# with its own implementation of the law and asserts the bounds).
+set(_settling /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/settling.py)
+set(_settling_args --sable $<TARGET_FILE:sable-bin>
+    --prm ${CMAKE_SOURCE_DIR}/prm/settling/settling.prm
+    --runs ${CMAKE_CURRENT_BINARY_DIR}/settling-runs)
+add_test(NAME fluid.settling_terminal
+  COMMAND ${_settling} terminal ${_settling_args})
+add_test(NAME fluid.settling_terminal_np2
+  COMMAND ${_settling} terminal ${_settling_args} --np 2)
+add_test(NAME fluid.settling_hindered
+  COMMAND ${_settling} hindered ${_settling_args})
+sable_label_tests(fast)
