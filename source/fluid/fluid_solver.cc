@@ -15,8 +15,8 @@
 
 #include <sable/fluid/fluid_solver.h>
 
+#include <algorithm>
 #include <cmath>
-#include <fstream>
 #include <set>
 
 namespace Sable
@@ -249,12 +249,19 @@ namespace Sable
     bc   = &bc_;
     dof_handler.reinit(tria_);
     dof_handler.distribute_dofs(fe);
-    // Tree order first (independent of the refinement history and of the
-    // partition), then velocity before pressure.
-    DoFRenumbering::hierarchical(dof_handler);
+    // The owned cells in tree order (by CellId): sums over cells then do not
+    // depend on the triangulation's internal order, which a load from a
+    // checkpoint changes, so a resumed run repeats the original bit for bit.
+    owned_cells.clear();
+    for (const auto &cell : dof_handler.active_cell_iterators())
+      if (cell->is_locally_owned())
+        owned_cells.push_back(cell);
+    std::sort(owned_cells.begin(),
+              owned_cells.end(),
+              [](const auto &a, const auto &b) { return a->id() < b->id(); });
     std::vector<unsigned int> blocks(dim + 1, 0);
     blocks[dim] = 1;
-    DoFRenumbering::component_wise(dof_handler, blocks);
+    renumber_in_tree_order();
     const auto per_block = DoFTools::count_dofs_per_fe_block(dof_handler, blocks);
     const IndexSet &owned = dof_handler.locally_owned_dofs();
     DoFTools::extract_locally_relevant_dofs(dof_handler, relevant_dofs);
@@ -302,6 +309,60 @@ namespace Sable
     lumped_mass.reinit(owned_partitioning, comm);
     solution.reinit(owned_partitioning, relevant_partitioning, comm);
     old_solution.reinit(owned_partitioning, relevant_partitioning, comm);
+  }
+
+  template <int dim>
+  void
+  FluidSolver<dim>::renumber_in_tree_order()
+  {
+    // Velocity DoFs before pressure DoFs (blocks contiguous over all ranks,
+    // as DoFRenumbering::component_wise makes them), each block in the order
+    // the owned cells meet them in tree order. component_wise keeps the order
+    // of the triangulation's cell iterators instead, which a load from a
+    // checkpoint changes.
+    const MPI_Comm   comm  = tria->get_communicator();
+    const IndexSet  &owned = dof_handler.locally_owned_dofs();
+    const unsigned int n   = fe.n_dofs_per_cell();
+    std::vector<types::global_dof_index> dofs(n);
+    std::vector<types::global_dof_index> order[2];
+    std::vector<bool> seen(owned.n_elements(), false);
+    for (const auto &cell : owned_cells)
+      {
+        cell->get_dof_indices(dofs);
+        for (unsigned int i = 0; i < n; ++i)
+          if (owned.is_element(dofs[i]))
+            {
+              const auto k = owned.index_within_set(dofs[i]);
+              if (seen[k])
+                continue;
+              seen[k] = true;
+              order[fe.system_to_component_index(i).first == dim ? 1 : 0]
+                .push_back(k);
+            }
+      }
+    AssertThrow(order[0].size() + order[1].size() == owned.n_elements(),
+                ExcInternalError());
+    const unsigned int ranks = Utilities::MPI::n_mpi_processes(comm);
+    const unsigned int rank  = Utilities::MPI::this_mpi_process(comm);
+    std::vector<types::global_dof_index> mine = {order[0].size(),
+                                                 order[1].size()};
+    const auto all = Utilities::MPI::all_gather(comm, mine);
+    types::global_dof_index n_u = 0, before_u = 0, before_p = 0;
+    for (unsigned int r = 0; r < ranks; ++r)
+      {
+        n_u += all[r][0];
+        if (r < rank)
+          {
+            before_u += all[r][0];
+            before_p += all[r][1];
+          }
+      }
+    std::vector<types::global_dof_index> numbers(owned.n_elements());
+    for (unsigned int j = 0; j < order[0].size(); ++j)
+      numbers[order[0][j]] = before_u + j;
+    for (unsigned int j = 0; j < order[1].size(); ++j)
+      numbers[order[1][j]] = n_u + before_p + j;
+    dof_handler.renumber_dofs(numbers);
   }
 
   template <int dim>
@@ -475,10 +536,8 @@ namespace Sable
     const bool   has_ver  = ver.porosity != nullptr;
     bool       laplace_local = false;
 
-    for (const auto &cell : dof_handler.active_cell_iterators())
+    for (const auto &cell : owned_cells)
       {
-        if (!cell->is_locally_owned())
-          continue;
         fv.reinit(cell);
         local     = 0;
         local_pre = 0;
@@ -691,8 +750,7 @@ namespace Sable
         ghosted = x;
         std::vector<double> p(quadrature.size());
         double              integral = 0, volume = 0;
-        for (const auto &cell : dof_handler.active_cell_iterators())
-          if (cell->is_locally_owned())
+        for (const auto &cell : owned_cells)
             {
               fv.reinit(cell);
               fv[pressure].get_function_values(ghosted, p);
@@ -707,7 +765,8 @@ namespace Sable
         x.block(1).add(-integral / volume);
       }
     solution = x;
-    return control.last_step();
+    // Without a solve (a zero right-hand side) SolverControl has no step.
+    return norm > 0 ? control.last_step() : 0;
   }
 
   template <int dim>
@@ -814,8 +873,7 @@ namespace Sable
     FEValues<dim>                    fv(fe, quadrature, update_values);
     const FEValuesExtractors::Vector v(0);
     std::vector<Tensor<1, dim>>      vq(quadrature.size());
-    for (const auto &cell : dof_handler.active_cell_iterators())
-      if (cell->is_locally_owned())
+    for (const auto &cell : owned_cells)
         {
           fv.reinit(cell);
           fv[v].get_function_values(solution, vq);
@@ -843,8 +901,7 @@ namespace Sable
     const FEValuesExtractors::Scalar p(dim);
     std::vector<Tensor<1, dim>>      vq(quadrature.size());
     std::vector<double>              pq(quadrature.size());
-    for (const auto &cell : dof_handler.active_cell_iterators())
-      if (cell->is_locally_owned())
+    for (const auto &cell : owned_cells)
         for (const auto f : cell->face_indices())
           if (cell->at_boundary(f) && cell->face(f)->boundary_id() == id)
             {
@@ -891,8 +948,7 @@ namespace Sable
     double mean = 0, volume = 0, ev = 0, eg = 0, ep = 0;
     for (unsigned int pass = 0; pass < 2; ++pass)
       {
-        for (const auto &cell : dof_handler.active_cell_iterators())
-          if (cell->is_locally_owned())
+        for (const auto &cell : owned_cells)
             {
               fv.reinit(cell);
               fv[v].get_function_values(solution, vq);
@@ -992,6 +1048,7 @@ namespace Sable
     TrilinosWrappers::MPI::BlockVector x(owned_partitioning,
                                          tria->get_communicator());
     transfer->deserialize(x);
+    constraints.distribute(x);
     solution = x;
     transfer.reset();
   }

@@ -297,22 +297,21 @@ namespace Sable
         v_new[c] = state.velocity[c];
         if (state.phi[c] <= 0)
           continue;
-        // The implicit drag relaxes toward the fluid's velocity.
         double k_c = 0, ks_c = 0;
         if (forcing)
           {
-            k_c      = forcing->drag_rate[c];
-            ks_c     = forcing->stabilisation_rate[c];
-            v_new[c] = (v_new[c] + dt * (gravity +
-                                         forcing->pressure_acceleration[c] +
-                                         k_c * forcing->fluid_velocity[c] +
-                                         ks_c * state.velocity[c])) /
-                       (1. + dt * (k_c + ks_c));
+            k_c  = forcing->drag_rate[c];
+            ks_c = forcing->stabilisation_rate[c];
           }
         else
           v_new[c] += dt * gravity;
         Tensor<2, dim> M;
         Tensor<1, dim> r;
+        // The fluid pressure's push as the faces see it, fitted like the
+        // impulses, so that the impulses that hold a packed bed against it
+        // cancel it in the cell too (also where the bed ends, where a cell
+        // average of grad p would not).
+        Tensor<1, dim> r_push;
         double         largest = 0;
         for (unsigned int k = geometry.cell_face_start[c];
              k < geometry.cell_face_start[c + 1];
@@ -350,6 +349,8 @@ namespace Sable
             const double impulse = approaching ? final_velocity - own : du[i];
             M += w * outer_product(f.direction, f.direction);
             r += w * impulse * f.direction;
+            if (forcing)
+              r_push += w * fluid_push[i] * f.direction;
             largest = std::max(largest, std::abs(impulse));
           }
         for (unsigned int k = geometry.cell_bface_start[c];
@@ -363,9 +364,30 @@ namespace Sable
             const double w = f.area * f.distance;
             M += w * outer_product(f.direction, f.direction);
             r += w * bdu[j] * f.direction;
+            // A wall's predictor took the cell's own push.
+            if (forcing)
+              r_push += w * (f.normal * forcing->pressure_acceleration[c]) *
+                        f.direction;
             largest = std::max(largest, std::abs(bdu[j]));
           }
         const double tr = trace(M);
+        if (forcing)
+          {
+            // The implicit drag relaxes toward the fluid's velocity.
+            Tensor<1, dim> push = forcing->pressure_acceleration[c];
+            if (tr > 0)
+              {
+                Tensor<2, dim> Mr = M;
+                for (unsigned int d = 0; d < dim; ++d)
+                  Mr[d][d] += 1e-10 * tr;
+                push = invert(Mr) * r_push;
+              }
+            v_new[c] =
+              (v_new[c] + dt * (gravity + push +
+                                k_c * forcing->fluid_velocity[c] +
+                                ks_c * state.velocity[c])) /
+              (1. + dt * (k_c + ks_c));
+          }
         if (tr > 0)
           {
             // Regularised so that directions without faces get no impulse.

@@ -415,6 +415,7 @@ namespace Sable
     if (fluid.enabled())
       fluid.deserialize();
     update_ghosts();
+    refresh_forcing();
 
     // The friction warm start belongs to one partition: it is kept on one
     // rank (or without partition weights) on the same number of ranks, and
@@ -462,6 +463,7 @@ namespace Sable
     transfer.unpack(out);
     unpack_fields(moved, fv, state);
     update_ghosts();
+    refresh_forcing();
   }
 
   template void

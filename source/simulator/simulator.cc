@@ -171,6 +171,16 @@ namespace Sable
 
   template <int dim>
   void
+  Simulator<dim>::refresh_forcing()
+  {
+    if (!fluid.enabled())
+      return;
+    interphase.update_fluid(fluid);
+    interphase.granular_forcing(fv, state, forcing);
+  }
+
+  template <int dim>
+  void
   Simulator<dim>::solve_fluid()
   {
     interphase.update_fluid(fluid);
@@ -432,8 +442,7 @@ namespace Sable
               [this]() { rebuild(); },
               [this](State<dim> &) {
                 update_ghosts();
-                if (fluid.enabled())
-                  interphase.granular_forcing(fv, state, forcing);
+                refresh_forcing();
               },
               [this]() {
                 if (fluid.enabled())
@@ -694,11 +703,8 @@ namespace Sable
             {
               state = good;
               if (fluid.enabled())
-                {
-                  fluid.restore();
-                  interphase.update_fluid(fluid);
-                  interphase.granular_forcing(fv, state, forcing);
-                }
+                fluid.restore();
+              refresh_forcing();
               {
                 std::istringstream in(warm_start.str());
                 Archive            archive(in);

@@ -9,8 +9,11 @@
 #                  run to the end (the friction warm start is dropped).
 #   wall-time      checkpoints by wall time only (every 0.05 s): some are
 #                  written before the end, and only the newest two are kept.
+#   A 5th argument TOL compares the statistics with numdiff to that relative
+#   tolerance (absolute 1e-12) instead of exactly (the fluid: see
+#   doc/theory.md, Checkpoints and restarts).
 set -u
-sable=$1 prm=$2 ranks=$3 mode=$4
+sable=$1 prm=$2 ranks=$3 mode=$4 tol=${5:-}
 work=$(mktemp -d "${TMPDIR:-/tmp}/sable-restart.XXXXXX")
 trap 'rm -rf "$work"' EXIT
 run() { # dir ranks [sable args...]
@@ -84,9 +87,16 @@ esac
 run "$work/cut" "$ranks" --set "Checkpointing/Resume computation=true" ||
   fail "the resumed run failed"
 grep -o "resumed from .*" "$work/cut/log" || fail "the run did not resume"
-diff <(strip "$work/whole/run/statistics.csv") \
-     <(strip "$work/cut/run/statistics.csv") > "$work/diff" ||
-  { head -20 "$work/diff"; fail "statistics differ from the uninterrupted run"; }
+strip "$work/whole/run/statistics.csv" > "$work/whole.csv"
+strip "$work/cut/run/statistics.csv" > "$work/cut.csv"
+if [ -n "$tol" ]; then
+  numdiff -q -s ', \t\n' -r "$tol" -a 1e-12 "$work/whole.csv" "$work/cut.csv" > "$work/diff" ||
+    { numdiff -s ', \t\n' -r "$tol" -a 1e-12 "$work/whole.csv" "$work/cut.csv" | head -20
+      fail "statistics differ from the uninterrupted run by more than $tol"; }
+else
+  diff "$work/whole.csv" "$work/cut.csv" > "$work/diff" ||
+    { head -20 "$work/diff"; fail "statistics differ from the uninterrupted run"; }
+fi
 # The output index, but for the date deal.II writes in it. (The .vtu files
 # list the same cells in another order: the triangulation's internal cell
 # order after a load differs from the one refinement left.)
@@ -97,4 +107,4 @@ for f in solution.pvd solution_00005.pvtu; do
 done
 diff "$work/whole/output" "$work/cut/output" ||
   fail "the test output (postprocessor summaries) differs"
-echo "resumed run identical to the uninterrupted one ($(wc -l < "$work/whole/run/statistics.csv") statistics rows)"
+echo "resumed run identical to the uninterrupted one${tol:+ within $tol} ($(wc -l < "$work/whole/run/statistics.csv") statistics rows)"

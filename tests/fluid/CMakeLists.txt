@@ -12,4 +12,9 @@ add_test(NAME fluid.settling_terminal_np2
   COMMAND ${_settling} terminal ${_settling_args} --np 2)
 add_test(NAME fluid.settling_hindered
   COMMAND ${_settling} hindered ${_settling_args})
+add_test(NAME fluid.packed_bed_flow
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/packed_bed_flow.py
+          --sable $<TARGET_FILE:sable-bin>
+          --prm ${CMAKE_SOURCE_DIR}/prm/fluidised_bed/fluidised_bed.prm
+          --runs ${CMAKE_CURRENT_BINARY_DIR}/packed-bed-flow-runs)
 sable_label_tests(fast)

@@ -222,6 +222,8 @@ namespace Sable
 
   private:
     void
+    renumber_in_tree_order();
+    void
     make_constraints(const double time, const FluidVerificationData<dim> &ver);
     void
     assemble(const double                      dt,
@@ -245,6 +247,9 @@ namespace Sable
     const BoundaryConditions<dim>                           *bc   = nullptr;
     dealii::FESystem<dim>                                    fe;
     dealii::DoFHandler<dim>                                  dof_handler;
+    /** The locally owned cells, in tree order. */
+    std::vector<typename dealii::DoFHandler<dim>::active_cell_iterator>
+      owned_cells;
     std::vector<dealii::IndexSet> owned_partitioning, relevant_partitioning;
     dealii::IndexSet              relevant_dofs;
     dealii::AffineConstraints<double> constraints, schur_constraints;

@@ -123,6 +123,9 @@ namespace Sable
            const double    drift);
     void
     write_testing_output() const;
+    /** The fluid's forces on the grains from the current fields. */
+    void
+    refresh_forcing();
     /** The fluid step: drag and porosity from the grains, then VANS. */
     void
     solve_fluid();
