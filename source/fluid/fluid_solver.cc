@@ -218,7 +218,8 @@ namespace Sable
                          {},
                          true);
             Point<dim> p;
-            f.value(p, 0);
+            for (unsigned int d = 0; d < dim; ++d)
+              f.value(p, d);
           }
         catch (const std::exception &e)
           {

@@ -583,7 +583,11 @@ namespace Sable
       TimerOutput::Scope t(timer, "setup");
       geometry->create_coarse_mesh(triangulation);
       const auto ids = triangulation.get_boundary_ids();
-      for (const unsigned int id : boundary_conditions.named_ids())
+      auto named = boundary_conditions.named_ids();
+      if (fluid.enabled())
+        for (const unsigned int id : fluid.named_ids())
+          named.push_back(id);
+      for (const unsigned int id : named)
         {
           std::string known;
           for (const auto i : ids)

@@ -27,3 +27,16 @@ sable_bad_input(bad_dimension "override --set <Dimension=4> does not name a vali
   ${_dir}/valid.prm --set "Dimension=4")
 sable_bad_input(closed_domain_full "closed domain is full.*fed through the inflow boundaries 3"
   ${_dir}/closed_inflow.prm)
+
+# The fluid's entries.
+set(_fluid ${CMAKE_SOURCE_DIR}/prm/settling/settling.prm)
+sable_bad_input(fluid_bad_inlet "Fluid/Inlet velocity <0.0.1\\*> is not a valid expression"
+  ${_fluid} --set "Fluid/Inlet boundaries=2" --set "Fluid/Inlet velocity=0\;0.1*")
+sable_bad_input(fluid_inlet_components "Fluid/Inlet velocity must have 2 expressions"
+  ${_fluid} --set "Fluid/Inlet boundaries=2" --set "Fluid/Inlet velocity=0.1")
+sable_bad_input(fluid_unknown_boundary "boundary id 9 does not exist"
+  ${_fluid} --set "Fluid/Outlet boundaries=9")
+sable_bad_input(fluid_without_density "Fluid/Enabled = true needs Material/Fluid density > 0"
+  ${_fluid} --set "Material/Fluid density=0")
+sable_bad_input(fluid_unknown_drag "Drag model/Model name.*does not match"
+  ${_fluid} --set "Drag model/Model name=stokes")

@@ -214,6 +214,16 @@ namespace Sable
       return dof_handler;
     }
 
+    /** Every boundary id the fluid entries name, to check they exist. */
+    std::vector<unsigned int>
+    named_ids() const
+    {
+      std::vector<unsigned int> ids = inlet_ids;
+      ids.insert(ids.end(), outlet_ids.begin(), outlet_ids.end());
+      ids.insert(ids.end(), slip_ids.begin(), slip_ids.end());
+      return ids;
+    }
+
     /** The ids of the inlet, outlet and slip boundaries, for messages. */
     std::string
     describe() const;
