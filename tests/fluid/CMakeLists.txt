@@ -18,3 +18,7 @@ add_test(NAME fluid.packed_bed_flow
           --prm ${CMAKE_SOURCE_DIR}/prm/fluidised_bed/fluidised_bed.prm
           --runs ${CMAKE_CURRENT_BINARY_DIR}/packed-bed-flow-runs)
 sable_label_tests(fast)
+# 3D (about a minute and a half: not in CI).
+add_test(NAME fluid.settling_terminal_3d
+  COMMAND ${_settling} terminal-3d ${_settling_args})
+set_tests_properties(fluid.settling_terminal_3d PROPERTIES LABELS validation)

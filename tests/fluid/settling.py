@@ -9,6 +9,7 @@ This script solves that equation with its own implementation of the drag law
 (not Sable's) and compares Sable's region-averaged grain velocity with it.
 
   terminal:  phi_s = 0.001, Schiller-Naumann: |v_s| within 2% of the law.
+  terminal-3d: the same in a 3D box (4 x 4 x 8 cells, 0.05 s).
   hindered:  phi_s = 0.05 ... 0.4, Wen-Yu, d = 50 um (Re_t ~ 0.1): each
              velocity within 2% of the law, and the Richardson-Zaki exponent
              n of v_s = v_t eps^n fitted over the sweep within 10% of 4.65
@@ -53,7 +54,7 @@ def expected_velocity(law, phi, d):
     return eps * w
 
 
-def run(args, phi, law, d, tag):
+def run(args, phi, law, d, tag, extra=()):
     out = os.path.join(args.runs, tag)
     cmd = []
     if args.np > 1:
@@ -63,17 +64,18 @@ def run(args, phi, law, d, tag):
             "--set", "Output/Format=none",
             "--set", "Initial condition/Box/Solid fraction=%g" % phi,
             "--set", "Drag model/Model name=" + law,
-            "--set", "Material/Grain diameter=%g" % d]
+            "--set", "Material/Grain diameter=%g" % d] + list(extra)
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
     rows = list(csv.DictReader(open(os.path.join(out, "statistics.csv"))))
     # The last tenth of the run: the suspension has long reached its speed.
     tail = rows[-max(1, len(rows) // 10):]
-    return -sum(float(r["region_velocity_y"]) for r in tail) / len(tail)
+    axis = "z" if "Dimension=3" in extra else "y"
+    return -sum(float(r["region_velocity_" + axis]) for r in tail) / len(tail)
 
 
 def main():
     p = argparse.ArgumentParser()
-    p.add_argument("mode", choices=["terminal", "hindered"])
+    p.add_argument("mode", choices=["terminal", "terminal-3d", "hindered"])
     p.add_argument("--sable", required=True)
     p.add_argument("--prm", required=True)
     p.add_argument("--runs", default="settling-runs")
@@ -81,9 +83,19 @@ def main():
     p.add_argument("--plot", action="store_true")
     args = p.parse_args()
     ok = True
-    if args.mode == "terminal":
+    if args.mode.startswith("terminal"):
         law, d, phi = "schiller naumann", 1e-4, 0.001
-        v = run(args, phi, law, d, "terminal-np%d" % args.np)
+        extra = () if args.mode == "terminal" else (
+            "--set", "Dimension=3",
+            "--set", "Geometry/Box/Extents=0.01,0.01,0.02",
+            "--set", "Geometry/Box/Subdivisions=4,4,8",
+            "--set", "Initial condition/Box/Lower corner=0,0,0",
+            "--set", "Initial condition/Box/Upper corner=0.01,0.01,0.018",
+            "--set", "Postprocess/Region average/Lower corner=0.002,0.002,0.006",
+            "--set", "Postprocess/Region average/Upper corner=0.008,0.008,0.012",
+            "--set", "Fluid/Slip boundaries=0,1,2,3",
+            "--set", "Time stepping/End time=0.05")
+        v = run(args, phi, law, d, "%s-np%d" % (args.mode, args.np), extra)
         ref = expected_velocity(law, phi, d)
         err = abs(v - ref) / ref
         ok = err <= 0.02
