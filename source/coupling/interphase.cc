@@ -63,12 +63,13 @@ namespace Sable
   {
     if (geometry.cells.empty())
       return;
-    data.reinit(geometry.cells[0].iterator->get_triangulation().n_active_cells());
+    data.reinit(
+      geometry.cells[0].iterator->get_triangulation().n_active_cells());
     for (unsigned int c = 0; c < geometry.cells.size(); ++c)
       {
         if (!geometry.cells[c].owned)
           continue;
-        const unsigned int a   = geometry.cells[c].iterator->active_cell_index();
+        const unsigned int a = geometry.cells[c].iterator->active_cell_index();
         const double       phi = std::clamp(state.phi[c], 0., 1.);
         data.porosity[a]       = 1. - phi;
         data.drag[a] =
@@ -97,19 +98,18 @@ namespace Sable
     for (unsigned int c = 0; c < n; ++c)
       {
         const unsigned int a = geometry.cells[c].iterator->active_cell_index();
-        const double       phi = std::max(state.phi[c], floor);
+        const double       phi  = std::max(state.phi[c], floor);
         const Tensor<1, dim> vf = fluid_velocity[a];
-        forcing.drag_rate[c] =
-          beta(phi, (vf - state.velocity[c]).norm()) /
-          (run.grain_density * phi);
+        forcing.drag_rate[c]    = beta(phi, (vf - state.velocity[c]).norm()) /
+                               (run.grain_density * phi);
         // The fluid's answer to a change of v_s, through its pressure
         // (k phi_s / eps) and its velocity (k phi_s / eps), both as in a
         // confined suspension.
         const double eps = std::max(1. - state.phi[c], 1e-3);
         forcing.stabilisation_rate[c] =
           2. * forcing.drag_rate[c] * std::max(state.phi[c], 0.) / eps;
-        forcing.fluid_velocity[c]        = vf;
-        forcing.pressure[c]              = fluid_pressure[a];
+        forcing.fluid_velocity[c] = vf;
+        forcing.pressure[c]       = fluid_pressure[a];
         forcing.pressure_acceleration[c] =
           -pressure_gradient[a] / run.grain_density;
       }

@@ -24,15 +24,12 @@ namespace Sable
     }
   } // namespace
 
-  /**
-   * Schiller-Naumann: an isolated sphere, beta = 3/4 C_D Re mu_f phi_s / d^2
-   * with Re = rho_f |v_f - v_s| d / mu_f. For dilute suspensions only: it
-   * knows nothing of the neighbours.
-   */
+  /** A drag law without entries of its own. */
   template <int dim>
-  class SchillerNaumann : public DragLaw<dim>
+  class DragLawWithoutParameters : public DragLaw<dim>
   {
   public:
+    /** Nothing to declare. */
     static void
     declare_parameters(ParameterHandler &)
     {}
@@ -40,12 +37,22 @@ namespace Sable
     void
     parse_parameters(ParameterHandler &) override
     {}
+  };
 
+  /**
+   * Schiller-Naumann: an isolated sphere, beta = 3/4 C_D Re mu_f phi_s / d^2
+   * with Re = rho_f |v_f - v_s| d / mu_f. For dilute suspensions only: it
+   * knows nothing of the neighbours.
+   */
+  template <int dim>
+  class SchillerNaumann : public DragLawWithoutParameters<dim>
+  {
+  public:
     double
     coefficient(const DragInput &in) const override
     {
-      const double re =
-        in.fluid_density * in.slip_speed * in.grain_diameter / in.fluid_viscosity;
+      const double re = in.fluid_density * in.slip_speed * in.grain_diameter /
+                        in.fluid_viscosity;
       return 0.75 * schiller_naumann_cd_re(re) * in.fluid_viscosity *
              in.solid_fraction / (in.grain_diameter * in.grain_diameter);
     }
@@ -64,17 +71,9 @@ namespace Sable
    * then settles at v_t eps^4.65 (Richardson-Zaki with n = 4.65).
    */
   template <int dim>
-  class WenYu : public DragLaw<dim>
+  class WenYu : public DragLawWithoutParameters<dim>
   {
   public:
-    static void
-    declare_parameters(ParameterHandler &)
-    {}
-
-    void
-    parse_parameters(ParameterHandler &) override
-    {}
-
     double
     coefficient(const DragInput &in) const override
     {
@@ -135,8 +134,8 @@ namespace Sable
       if (eps >= switch_porosity)
         return WenYu<dim>::wen_yu(in);
       const double d = in.grain_diameter;
-      return 150. * in.solid_fraction * in.solid_fraction *
-               in.fluid_viscosity / (eps * d * d) +
+      return 150. * in.solid_fraction * in.solid_fraction * in.fluid_viscosity /
+               (eps * d * d) +
              1.75 * in.solid_fraction * in.fluid_density * in.slip_speed / d;
     }
 
@@ -158,28 +157,20 @@ namespace Sable
    * beta = 3/4 C_D Re mu_f phi_s eps^(1 - chi) / d^2.
    */
   template <int dim>
-  class DiFelice : public DragLaw<dim>
+  class DiFelice : public DragLawWithoutParameters<dim>
   {
   public:
-    static void
-    declare_parameters(ParameterHandler &)
-    {}
-
-    void
-    parse_parameters(ParameterHandler &) override
-    {}
-
     double
     coefficient(const DragInput &in) const override
     {
       const double eps = porosity(in);
       const double re  = eps * in.fluid_density * in.slip_speed *
                         in.grain_diameter / in.fluid_viscosity;
-      const double sq     = 0.63 * std::sqrt(re) + 4.8; // sqrt(C_D Re)
-      const double cd_re  = sq * sq;
-      const double lg     = 1.5 - std::log10(std::max(re, 1e-12));
-      const double chi    = 3.7 - 0.65 * std::exp(-0.5 * lg * lg);
-      const double d      = in.grain_diameter;
+      const double sq    = 0.63 * std::sqrt(re) + 4.8; // sqrt(C_D Re)
+      const double cd_re = sq * sq;
+      const double lg    = 1.5 - std::log10(std::max(re, 1e-12));
+      const double chi   = 3.7 - 0.65 * std::exp(-0.5 * lg * lg);
+      const double d     = in.grain_diameter;
       return 0.75 * cd_re * in.fluid_viscosity * in.solid_fraction *
              std::pow(eps, 1. - chi) / (d * d);
     }

@@ -224,8 +224,7 @@ namespace Sable
         catch (const std::exception &e)
           {
             AssertThrow(false,
-                        ExcMessage("Fluid/Inlet velocity <" +
-                                   inlet_expression +
+                        ExcMessage("Fluid/Inlet velocity <" + inlet_expression +
                                    "> is not a valid expression: " + e.what()));
           }
       }
@@ -263,7 +262,8 @@ namespace Sable
     std::vector<unsigned int> blocks(dim + 1, 0);
     blocks[dim] = 1;
     renumber_in_tree_order();
-    const auto per_block = DoFTools::count_dofs_per_fe_block(dof_handler, blocks);
+    const auto per_block =
+      DoFTools::count_dofs_per_fe_block(dof_handler, blocks);
     const IndexSet &owned = dof_handler.locally_owned_dofs();
     DoFTools::extract_locally_relevant_dofs(dof_handler, relevant_dofs);
     owned_partitioning    = owned.split_by_block(per_block);
@@ -286,13 +286,16 @@ namespace Sable
     Table<2, DoFTools::Coupling> coupling(dim + 1, dim + 1);
     for (unsigned int c = 0; c < dim + 1; ++c)
       for (unsigned int d = 0; d < dim + 1; ++d)
-        coupling[c][d] = (c == dim && d == dim) ? DoFTools::none :
-                                                  DoFTools::always;
+        coupling[c][d] =
+          (c == dim && d == dim) ? DoFTools::none : DoFTools::always;
     {
       BlockDynamicSparsityPattern dsp(relevant_partitioning);
       DoFTools::make_sparsity_pattern(
         dof_handler, coupling, dsp, constraints, false);
-      SparsityTools::distribute_sparsity_pattern(dsp, owned, comm, relevant_dofs);
+      SparsityTools::distribute_sparsity_pattern(dsp,
+                                                 owned,
+                                                 comm,
+                                                 relevant_dofs);
       matrix.reinit(owned_partitioning, dsp, comm);
     }
     {
@@ -303,7 +306,10 @@ namespace Sable
       BlockDynamicSparsityPattern dsp(relevant_partitioning);
       DoFTools::make_sparsity_pattern(
         dof_handler, pp, dsp, schur_constraints, false);
-      SparsityTools::distribute_sparsity_pattern(dsp, owned, comm, relevant_dofs);
+      SparsityTools::distribute_sparsity_pattern(dsp,
+                                                 owned,
+                                                 comm,
+                                                 relevant_dofs);
       preconditioner_matrix.reinit(owned_partitioning, dsp, comm);
     }
     rhs.reinit(owned_partitioning, comm);
@@ -321,12 +327,12 @@ namespace Sable
     // the owned cells meet them in tree order. component_wise keeps the order
     // of the triangulation's cell iterators instead, which a load from a
     // checkpoint changes.
-    const MPI_Comm   comm  = tria->get_communicator();
-    const IndexSet  &owned = dof_handler.locally_owned_dofs();
-    const unsigned int n   = fe.n_dofs_per_cell();
+    const MPI_Comm     comm  = tria->get_communicator();
+    const IndexSet    &owned = dof_handler.locally_owned_dofs();
+    const unsigned int n     = fe.n_dofs_per_cell();
     std::vector<types::global_dof_index> dofs(n);
     std::vector<types::global_dof_index> order[2];
-    std::vector<bool> seen(owned.n_elements(), false);
+    std::vector<bool>                    seen(owned.n_elements(), false);
     for (const auto &cell : owned_cells)
       {
         cell->get_dof_indices(dofs);
@@ -345,9 +351,10 @@ namespace Sable
                 ExcInternalError());
     const unsigned int ranks = Utilities::MPI::n_mpi_processes(comm);
     const unsigned int rank  = Utilities::MPI::this_mpi_process(comm);
-    std::vector<types::global_dof_index> mine = {order[0].size(),
-                                                 order[1].size()};
-    const auto all = Utilities::MPI::all_gather(comm, mine);
+    std::vector<types::global_dof_index> mine = {
+      static_cast<types::global_dof_index>(order[0].size()),
+      static_cast<types::global_dof_index>(order[1].size())};
+    const auto              all = Utilities::MPI::all_gather(comm, mine);
     types::global_dof_index n_u = 0, before_u = 0, before_p = 0;
     for (unsigned int r = 0; r < ranks; ++r)
       {
@@ -378,9 +385,10 @@ namespace Sable
     std::set<types::boundary_id> periodic;
     for (const auto &pair : tria->get_periodic_face_map())
       {
-        periodic.insert(pair.first.first->face(pair.first.second)->boundary_id());
         periodic.insert(
-          pair.second.first.first->face(pair.second.first.second)->boundary_id());
+          pair.first.first->face(pair.first.second)->boundary_id());
+        periodic.insert(pair.second.first.first->face(pair.second.first.second)
+                          ->boundary_id());
       }
 
     constraints.clear();
@@ -401,10 +409,14 @@ namespace Sable
           typename GridTools::PeriodicFacePair<
             typename DoFHandler<dim>::cell_iterator>
             p;
-          p.cell[0]     = typename DoFHandler<dim>::cell_iterator(
-            &*tria, c1->level(), c1->index(), &dof_handler);
-          p.cell[1]     = typename DoFHandler<dim>::cell_iterator(
-            &*tria, c2->level(), c2->index(), &dof_handler);
+          p.cell[0]     = typename DoFHandler<dim>::cell_iterator(&*tria,
+                                                              c1->level(),
+                                                              c1->index(),
+                                                              &dof_handler);
+          p.cell[1]     = typename DoFHandler<dim>::cell_iterator(&*tria,
+                                                              c2->level(),
+                                                              c2->index(),
+                                                              &dof_handler);
           p.face_idx[0] = entry.first.second;
           p.face_idx[1] = entry.second.first.second;
           p.orientation = entry.second.second;
@@ -437,9 +449,8 @@ namespace Sable
       }
     for (const auto id : dirichlet)
       {
-        const bool is_inlet = std::find(inlet_ids.begin(),
-                                        inlet_ids.end(),
-                                        id) != inlet_ids.end();
+        const bool is_inlet =
+          std::find(inlet_ids.begin(), inlet_ids.end(), id) != inlet_ids.end();
         VelocityFunction<dim> g([&](const Point<dim> &x) {
           Tensor<1, dim> u;
           if (ver.boundary_velocity)
@@ -473,8 +484,8 @@ namespace Sable
     for (const unsigned int id : outlet_ids)
       VectorTools::interpolate_boundary_values(dof_handler,
                                                id,
-                                               Functions::ZeroFunction<dim>(dim +
-                                                                            1),
+                                               Functions::ZeroFunction<dim>(
+                                                 dim + 1),
                                                schur_constraints,
                                                fe.component_mask(pressure));
     if (pinned_pressure)
@@ -504,23 +515,23 @@ namespace Sable
     rhs                   = 0;
     lumped_mass           = 0;
 
-    const QGauss<dim>     quadrature(fe.degree + 2);
-    const QGauss<dim - 1> face_quadrature(fe.degree + 2);
-    FEValues<dim>         fv(fe,
+    const QGauss<dim>                quadrature(fe.degree + 2);
+    const QGauss<dim - 1>            face_quadrature(fe.degree + 2);
+    FEValues<dim>                    fv(fe,
                      quadrature,
                      update_values | update_gradients |
                        update_quadrature_points | update_JxW_values);
-    FEFaceValues<dim>     ffv(fe,
+    FEFaceValues<dim>                ffv(fe,
                           face_quadrature,
                           update_values | update_normal_vectors |
                             update_quadrature_points | update_JxW_values);
     const FEValuesExtractors::Vector velocity(0);
     const FEValuesExtractors::Scalar pressure(dim);
 
-    const unsigned int n  = fe.n_dofs_per_cell();
-    const unsigned int nq = quadrature.size();
-    FullMatrix<double> local(n, n), local_pre(n, n);
-    Vector<double>     local_rhs(n), local_mass(n);
+    const unsigned int                   n  = fe.n_dofs_per_cell();
+    const unsigned int                   nq = quadrature.size();
+    FullMatrix<double>                   local(n, n), local_pre(n, n);
+    Vector<double>                       local_rhs(n), local_mass(n);
     std::vector<types::global_dof_index> dofs(n);
 
     std::vector<Tensor<1, dim>>          phi_u(n);
@@ -531,35 +542,35 @@ namespace Sable
     std::vector<Tensor<1, dim>>          u_old(nq), u_adv(nq);
     Vector<double>                       force(dim);
 
-    const double rho      = density;
-    const double mu       = viscosity;
-    const double inv_dt   = dt > 0 ? 1. / dt : 0.;
-    const bool   has_ver  = ver.porosity != nullptr;
-    bool       laplace_local = false;
+    const double rho           = density;
+    const double mu            = viscosity;
+    const double inv_dt        = dt > 0 ? 1. / dt : 0.;
+    const bool   has_ver       = ver.porosity != nullptr;
+    bool         laplace_local = false;
 
     for (const auto &cell : owned_cells)
       {
         fv.reinit(cell);
-        local     = 0;
-        local_pre = 0;
-        local_rhs = 0;
+        local      = 0;
+        local_pre  = 0;
+        local_rhs  = 0;
         local_mass = 0;
         fv[velocity].get_function_values(old_solution, u_old);
         fv[velocity].get_function_values(solution, u_adv);
-        const unsigned int a    = cell->active_cell_index();
-        const double       beta = has_ver ? 0. : data.drag[a];
+        const unsigned int   a    = cell->active_cell_index();
+        const double         beta = has_ver ? 0. : data.drag[a];
         const Tensor<1, dim> vs =
           has_ver ? Tensor<1, dim>() : data.grain_velocity[a];
 
         for (unsigned int q = 0; q < nq; ++q)
           {
-            const Point<dim> &x   = fv.quadrature_point(q);
-            const double      por = has_ver ? ver.porosity->value(x) :
-                                              data.porosity[a];
-            const double      s   = ver.mass_source ?
-                                        ver.mass_source->value(x) :
-                                        (has_ver ? 0. : data.solid_rate[a]);
-            Tensor<1, dim>    f;
+            const Point<dim> &x = fv.quadrature_point(q);
+            const double      por =
+              has_ver ? ver.porosity->value(x) : data.porosity[a];
+            const double   s = ver.mass_source ?
+                                 ver.mass_source->value(x) :
+                                 (has_ver ? 0. : data.solid_rate[a]);
+            Tensor<1, dim> f;
             if (ver.body_force)
               {
                 ver.body_force->vector_value(x, force);
@@ -597,10 +608,10 @@ namespace Sable
                       JxW;
                     local_pre(i, j) += c_lap * (grad_p[i] * grad_p[j]) * JxW;
                   }
-                local_rhs(i) += ((rho * por * inv_dt * u_old[q] + beta * vs + f) *
-                                   phi_u[i] -
-                                 s * phi_p[i]) *
-                                JxW;
+                local_rhs(i) +=
+                  ((rho * por * inv_dt * u_old[q] + beta * vs + f) * phi_u[i] -
+                   s * phi_p[i]) *
+                  JxW;
                 local_mass(i) += c_mass * phi_p[i] * JxW;
               }
           }
@@ -618,9 +629,9 @@ namespace Sable
             ffv.reinit(cell, f);
             for (unsigned int q = 0; q < face_quadrature.size(); ++q)
               {
-                const Point<dim> &x   = ffv.quadrature_point(q);
-                const double      por = has_ver ? ver.porosity->value(x) :
-                                                  data.porosity[a];
+                const Point<dim> &x = ffv.quadrature_point(q);
+                const double      por =
+                  has_ver ? ver.porosity->value(x) : data.porosity[a];
                 const Tensor<1, dim> &normal = ffv.normal_vector(q);
                 const double          JxW    = ffv.JxW(q);
                 for (unsigned int i = 0; i < n; ++i)
@@ -649,8 +660,8 @@ namespace Sable
         // take a pressure DoF out of the preconditioner's range.
         constraints.distribute_local_to_global(local_mass, dofs, lumped_mass);
       }
-    has_laplace = Utilities::MPI::logical_or(laplace_local,
-                                             tria->get_communicator());
+    has_laplace =
+      Utilities::MPI::logical_or(laplace_local, tria->get_communicator());
     matrix.compress(VectorOperation::add);
     preconditioner_matrix.compress(VectorOperation::add);
     rhs.compress(VectorOperation::add);
@@ -661,7 +672,7 @@ namespace Sable
   unsigned int
   FluidSolver<dim>::solve_linear(double &residual, bool &converged)
   {
-    const MPI_Comm comm = tria->get_communicator();
+    const MPI_Comm                   comm = tria->get_communicator();
     const FEValuesExtractors::Vector velocity(0);
 
     TrilinosWrappers::PreconditionAMG                 amg_u;
@@ -678,7 +689,7 @@ namespace Sable
     amg_u.initialize(matrix.block(0, 0), data_u);
 
     // The Laplacian part only where there is a time derivative or drag.
-    const bool use_laplace = has_laplace;
+    const bool                        use_laplace = has_laplace;
     TrilinosWrappers::PreconditionAMG amg_p;
     if (use_laplace)
       {
@@ -689,9 +700,8 @@ namespace Sable
       }
     TrilinosWrappers::MPI::Vector inv_mass(lumped_mass.block(1));
     for (const auto i : inv_mass.locally_owned_elements())
-      inv_mass[i] = lumped_mass.block(1)[i] > 0 ?
-                      1. / lumped_mass.block(1)[i] :
-                      0.;
+      inv_mass[i] =
+        lumped_mass.block(1)[i] > 0 ? 1. / lumped_mass.block(1)[i] : 0.;
     inv_mass.compress(VectorOperation::insert);
 
     BlockPreconditioner preconditioner(matrix,
@@ -719,8 +729,8 @@ namespace Sable
     TrilinosWrappers::MPI::BlockVector x(owned_partitioning, comm);
     x = solution;
     constraints.set_zero(x);
-    const double   norm = rhs.l2_norm();
-    SolverControl  control(max_iterations, std::max(tolerance * norm, 1e-300));
+    const double  norm = rhs.l2_norm();
+    SolverControl control(max_iterations, std::max(tolerance * norm, 1e-300));
     SolverFGMRES<TrilinosWrappers::MPI::BlockVector> solver(
       control,
       SolverFGMRES<TrilinosWrappers::MPI::BlockVector>::AdditionalData(100));
@@ -742,25 +752,23 @@ namespace Sable
     // A closed domain fixes p only up to a constant: report mean p = 0.
     if (pinned_pressure)
       {
-        const QGauss<dim>                quadrature(fe.degree + 1);
-        FEValues<dim>                    fv(fe,
-                             quadrature,
-                             update_values | update_JxW_values);
-        const FEValuesExtractors::Scalar pressure(dim);
+        const QGauss<dim> quadrature(fe.degree + 1);
+        FEValues<dim>     fv(fe, quadrature, update_values | update_JxW_values);
+        const FEValuesExtractors::Scalar   pressure(dim);
         TrilinosWrappers::MPI::BlockVector ghosted(solution);
         ghosted = x;
         std::vector<double> p(quadrature.size());
         double              integral = 0, volume = 0;
         for (const auto &cell : owned_cells)
-            {
-              fv.reinit(cell);
-              fv[pressure].get_function_values(ghosted, p);
-              for (unsigned int q = 0; q < quadrature.size(); ++q)
-                {
-                  integral += p[q] * fv.JxW(q);
-                  volume += fv.JxW(q);
-                }
-            }
+          {
+            fv.reinit(cell);
+            fv[pressure].get_function_values(ghosted, p);
+            for (unsigned int q = 0; q < quadrature.size(); ++q)
+              {
+                integral += p[q] * fv.JxW(q);
+                volume += fv.JxW(q);
+              }
+          }
         integral = Utilities::MPI::sum(integral, comm);
         volume   = Utilities::MPI::sum(volume, comm);
         x.block(1).add(-integral / volume);
@@ -779,7 +787,7 @@ namespace Sable
   {
     FluidResult result;
     make_constraints(time, ver);
-    old_solution = solution;
+    old_solution              = solution;
     const unsigned int passes = dt > 0 ? 1 : max_picard;
     for (unsigned int k = 0; k < passes; ++k)
       {
@@ -787,17 +795,16 @@ namespace Sable
                                                     tria->get_communicator());
         previous = solution;
         assemble(dt, data, ver);
-        double       residual  = 0;
-        bool         converged = true;
-        const auto   its       = solve_linear(residual, converged);
+        double     residual  = 0;
+        bool       converged = true;
+        const auto its       = solve_linear(residual, converged);
         result.linear_iterations += its;
         result.residual = std::max(result.residual, residual);
         ++result.picard_iterations;
         if (!converged)
           {
             result.converged = false;
-            result.note      = "FGMRES reached " +
-                          std::to_string(max_iterations) +
+            result.note = "FGMRES reached " + std::to_string(max_iterations) +
                           " iterations at relative residual " +
                           std::to_string(residual);
             return result;
@@ -836,12 +843,12 @@ namespace Sable
     pressure_gradient.assign(n, Tensor<1, dim>());
     const QGauss<dim>                quadrature(fe.degree + 1);
     FEValues<dim>                    fv(fe,
-                         quadrature,
-                         update_values | update_gradients | update_JxW_values);
+                     quadrature,
+                     update_values | update_gradients | update_JxW_values);
     const FEValuesExtractors::Vector v(0);
     const FEValuesExtractors::Scalar p(dim);
-    std::vector<Tensor<1, dim>>      vq(quadrature.size()), gq(quadrature.size());
-    std::vector<double>              pq(quadrature.size());
+    std::vector<Tensor<1, dim>> vq(quadrature.size()), gq(quadrature.size());
+    std::vector<double>         pq(quadrature.size());
     for (const auto &cell : dof_handler.active_cell_iterators())
       {
         if (cell->is_artificial())
@@ -875,12 +882,12 @@ namespace Sable
     const FEValuesExtractors::Vector v(0);
     std::vector<Tensor<1, dim>>      vq(quadrature.size());
     for (const auto &cell : owned_cells)
-        {
-          fv.reinit(cell);
-          fv[v].get_function_values(solution, vq);
-          for (const auto &u : vq)
-            m = std::max(m, u.norm());
-        }
+      {
+        fv.reinit(cell);
+        fv[v].get_function_values(solution, vq);
+        for (const auto &u : vq)
+          m = std::max(m, u.norm());
+      }
     return Utilities::MPI::max(m, tria->get_communicator());
   }
 
@@ -895,28 +902,28 @@ namespace Sable
     area = mean_pressure = outflux = 0;
     const QGauss<dim - 1>            quadrature(fe.degree + 1);
     FEFaceValues<dim>                fv(fe,
-                             quadrature,
-                             update_values | update_normal_vectors |
-                               update_JxW_values);
+                         quadrature,
+                         update_values | update_normal_vectors |
+                           update_JxW_values);
     const FEValuesExtractors::Vector v(0);
     const FEValuesExtractors::Scalar p(dim);
     std::vector<Tensor<1, dim>>      vq(quadrature.size());
     std::vector<double>              pq(quadrature.size());
     for (const auto &cell : owned_cells)
-        for (const auto f : cell->face_indices())
-          if (cell->at_boundary(f) && cell->face(f)->boundary_id() == id)
-            {
-              fv.reinit(cell, f);
-              fv[v].get_function_values(solution, vq);
-              fv[p].get_function_values(solution, pq);
-              const double por = data.porosity[cell->active_cell_index()];
-              for (unsigned int q = 0; q < quadrature.size(); ++q)
-                {
-                  area += fv.JxW(q);
-                  mean_pressure += pq[q] * fv.JxW(q);
-                  outflux += por * (vq[q] * fv.normal_vector(q)) * fv.JxW(q);
-                }
-            }
+      for (const auto f : cell->face_indices())
+        if (cell->at_boundary(f) && cell->face(f)->boundary_id() == id)
+          {
+            fv.reinit(cell, f);
+            fv[v].get_function_values(solution, vq);
+            fv[p].get_function_values(solution, pq);
+            const double por = data.porosity[cell->active_cell_index()];
+            for (unsigned int q = 0; q < quadrature.size(); ++q)
+              {
+                area += fv.JxW(q);
+                mean_pressure += pq[q] * fv.JxW(q);
+                outflux += por * (vq[q] * fv.normal_vector(q)) * fv.JxW(q);
+              }
+          }
     const MPI_Comm comm = tria->get_communicator();
     area                = Utilities::MPI::sum(area, comm);
     mean_pressure       = Utilities::MPI::sum(mean_pressure, comm);
@@ -929,18 +936,18 @@ namespace Sable
   std::vector<double>
   FluidSolver<dim>::errors(const Function<dim> &exact) const
   {
-    const QGauss<dim>                quadrature(fe.degree + 3);
-    FEValues<dim>                    fv(fe,
-                         quadrature,
-                         update_values | update_gradients |
-                           update_quadrature_points | update_JxW_values);
-    const FEValuesExtractors::Vector v(0);
-    const FEValuesExtractors::Scalar p(dim);
-    const unsigned int               nq = quadrature.size();
-    std::vector<Tensor<1, dim>>      vq(nq);
-    std::vector<Tensor<2, dim>>      gq(nq);
-    std::vector<double>              pq(nq);
-    std::vector<Vector<double>>      ex(nq, Vector<double>(dim + 1));
+    const QGauss<dim>                        quadrature(fe.degree + 3);
+    FEValues<dim>                            fv(fe,
+                     quadrature,
+                     update_values | update_gradients |
+                       update_quadrature_points | update_JxW_values);
+    const FEValuesExtractors::Vector         v(0);
+    const FEValuesExtractors::Scalar         p(dim);
+    const unsigned int                       nq = quadrature.size();
+    std::vector<Tensor<1, dim>>              vq(nq);
+    std::vector<Tensor<2, dim>>              gq(nq);
+    std::vector<double>                      pq(nq);
+    std::vector<Vector<double>>              ex(nq, Vector<double>(dim + 1));
     std::vector<std::vector<Tensor<1, dim>>> exg(
       nq, std::vector<Tensor<1, dim>>(dim + 1));
     const MPI_Comm comm = tria->get_communicator();
@@ -950,32 +957,32 @@ namespace Sable
     for (unsigned int pass = 0; pass < 2; ++pass)
       {
         for (const auto &cell : owned_cells)
-            {
-              fv.reinit(cell);
-              fv[v].get_function_values(solution, vq);
-              fv[v].get_function_gradients(solution, gq);
-              fv[p].get_function_values(solution, pq);
-              exact.vector_value_list(fv.get_quadrature_points(), ex);
-              exact.vector_gradient_list(fv.get_quadrature_points(), exg);
-              for (unsigned int q = 0; q < nq; ++q)
-                {
-                  const double dp = pq[q] - ex[q][dim];
-                  if (pass == 0)
-                    {
-                      mean += dp * fv.JxW(q);
-                      volume += fv.JxW(q);
-                      continue;
-                    }
-                  ep += (dp - mean) * (dp - mean) * fv.JxW(q);
-                  for (unsigned int d = 0; d < dim; ++d)
-                    {
-                      const double du = vq[q][d] - ex[q][d];
-                      ev += du * du * fv.JxW(q);
-                      const Tensor<1, dim> dg = gq[q][d] - exg[q][d];
-                      eg += dg * dg * fv.JxW(q);
-                    }
-                }
-            }
+          {
+            fv.reinit(cell);
+            fv[v].get_function_values(solution, vq);
+            fv[v].get_function_gradients(solution, gq);
+            fv[p].get_function_values(solution, pq);
+            exact.vector_value_list(fv.get_quadrature_points(), ex);
+            exact.vector_gradient_list(fv.get_quadrature_points(), exg);
+            for (unsigned int q = 0; q < nq; ++q)
+              {
+                const double dp = pq[q] - ex[q][dim];
+                if (pass == 0)
+                  {
+                    mean += dp * fv.JxW(q);
+                    volume += fv.JxW(q);
+                    continue;
+                  }
+                ep += (dp - mean) * (dp - mean) * fv.JxW(q);
+                for (unsigned int d = 0; d < dim; ++d)
+                  {
+                    const double du = vq[q][d] - ex[q][d];
+                    ev += du * du * fv.JxW(q);
+                    const Tensor<1, dim> dg = gq[q][d] - exg[q][d];
+                    eg += dg * dg * fv.JxW(q);
+                  }
+              }
+          }
         if (pass == 0)
           {
             volume = Utilities::MPI::sum(volume, comm);
@@ -993,23 +1000,26 @@ namespace Sable
   {
     std::vector<std::string> names(dim, "v_f");
     names.emplace_back("p_f");
-    std::vector<DataComponentInterpretation::DataComponentInterpretation>
-      kinds(dim, DataComponentInterpretation::component_is_part_of_vector);
+    std::vector<DataComponentInterpretation::DataComponentInterpretation> kinds(
+      dim, DataComponentInterpretation::component_is_part_of_vector);
     kinds.push_back(DataComponentInterpretation::component_is_scalar);
-    data_out.add_data_vector(dof_handler,
-                             solution,
-                             names,
-                             kinds);
+    data_out.add_data_vector(dof_handler, solution, names, kinds);
+  }
+
+  template <int dim>
+  void
+  FluidSolver<dim>::make_transfer()
+  {
+    transfer = std::make_unique<parallel::distributed::SolutionTransfer<
+      dim,
+      TrilinosWrappers::MPI::BlockVector>>(dof_handler);
   }
 
   template <int dim>
   void
   FluidSolver<dim>::prepare_for_mesh_change()
   {
-    transfer = std::make_unique<
-      parallel::distributed::SolutionTransfer<dim,
-                                              TrilinosWrappers::MPI::BlockVector>>(
-      dof_handler);
+    make_transfer();
     transfer->prepare_for_coarsening_and_refinement(solution);
   }
 
@@ -1031,10 +1041,7 @@ namespace Sable
   void
   FluidSolver<dim>::prepare_for_serialization()
   {
-    transfer = std::make_unique<
-      parallel::distributed::SolutionTransfer<dim,
-                                              TrilinosWrappers::MPI::BlockVector>>(
-      dof_handler);
+    make_transfer();
     transfer->prepare_for_serialization(solution);
   }
 
@@ -1042,10 +1049,7 @@ namespace Sable
   void
   FluidSolver<dim>::deserialize()
   {
-    transfer = std::make_unique<
-      parallel::distributed::SolutionTransfer<dim,
-                                              TrilinosWrappers::MPI::BlockVector>>(
-      dof_handler);
+    make_transfer();
     TrilinosWrappers::MPI::BlockVector x(owned_partitioning,
                                          tria->get_communicator());
     transfer->deserialize(x);

@@ -35,9 +35,9 @@ namespace Sable
           // the fluid's speed where the drag pulls the grains along.
           double speed = state.velocity[c].norm() + gain;
           if (forcing)
-            speed = std::max(speed, forcing->fluid_velocity[c].norm()) +
-                    forcing->pressure_acceleration[c].norm() *
-                      run.max_time_step;
+            speed =
+              std::max(speed, forcing->fluid_velocity[c].norm()) +
+              forcing->pressure_acceleration[c].norm() * run.max_time_step;
           if (speed > 0)
             dt = std::min(dt, run.cfl_number * geometry.cells[c].h / speed);
         }
@@ -152,16 +152,17 @@ namespace Sable
         const auto  &f  = geometry.boundary_faces[j];
         const double pa = state.phi[f.a];
         // The cell's own predicted normal velocity, with the implicit drag.
-        double u = f.normal * state.velocity[f.a] + dt * (gravity * f.direction);
+        double u =
+          f.normal * state.velocity[f.a] + dt * (gravity * f.direction);
         if (forcing)
           {
-            const auto &F = *forcing;
+            const auto  &F  = *forcing;
             const double ks = F.stabilisation_rate[f.a];
-            brelax[j] = 1. / (1. + dt * (F.drag_rate[f.a] + ks));
-            u = (u + dt * f.normal *
-                       (F.drag_rate[f.a] * F.fluid_velocity[f.a] +
-                        F.pressure_acceleration[f.a] +
-                        ks * state.velocity[f.a])) *
+            brelax[j]       = 1. / (1. + dt * (F.drag_rate[f.a] + ks));
+            u               = (u +
+                 dt * f.normal *
+                   (F.drag_rate[f.a] * F.fluid_velocity[f.a] +
+                    F.pressure_acceleration[f.a] + ks * state.velocity[f.a])) *
                 brelax[j];
           }
         switch (f.kind)
@@ -276,9 +277,9 @@ namespace Sable
         const auto &f = geometry.boundary_faces[j];
         if (f.kind == BoundaryKind::open && state.phi[f.a] > empty)
           {
-            const double d = dt * p[f.a] / (rho * state.phi[f.a] * f.distance) *
-                             brelax[j];
-            bdu[j]         = d;
+            const double d =
+              dt * p[f.a] / (rho * state.phi[f.a] * f.distance) * brelax[j];
+            bdu[j] = d;
             // The pressure moves the cell's own material out: phi_a d |f|.
             bflux[j] += state.phi[f.a] * d * f.area;
           }
@@ -382,11 +383,10 @@ namespace Sable
                   Mr[d][d] += 1e-10 * tr;
                 push = invert(Mr) * r_push;
               }
-            v_new[c] =
-              (v_new[c] + dt * (gravity + push +
-                                k_c * forcing->fluid_velocity[c] +
-                                ks_c * state.velocity[c])) /
-              (1. + dt * (k_c + ks_c));
+            v_new[c] = (v_new[c] + dt * (gravity + push +
+                                         k_c * forcing->fluid_velocity[c] +
+                                         ks_c * state.velocity[c])) /
+                       (1. + dt * (k_c + ks_c));
           }
         if (tr > 0)
           {

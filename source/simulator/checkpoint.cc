@@ -200,9 +200,9 @@ namespace Sable
   namespace
   {
     /**
-     * The cell data: phi, v (dim), p, d(phi)/dt per active cell. Only serialised (the
-     * mesh does not change between save and load), so the default
-     * strategies never act.
+     * The cell data: phi, v (dim), p, d(phi)/dt per active cell. Only
+     * serialised (the mesh does not change between save and load), so the
+     * default strategies never act.
      */
     template <int dim>
     using FieldTransfer =
@@ -298,8 +298,8 @@ namespace Sable
                            "or for dimension " +
                            std::to_string(dimension) + ", not " +
                            std::to_string(dim) + "."));
-    saved_ranks = ranks;
-    bool with_fluid = fluid.enabled();
+    saved_ranks         = ranks;
+    bool     with_fluid = fluid.enabled();
     archive &with_fluid;
     AssertThrow(with_fluid == fluid.enabled(),
                 ExcMessage(std::string("Checkpoint: written ") +

@@ -185,14 +185,12 @@ namespace Sable
   {
     interphase.update_fluid(fluid);
     interphase.fluid_data(fv, state, fluid_data);
-    fluid_result =
-      fluid.solve(state.dt, state.time + state.dt, fluid_data);
+    fluid_result = fluid.solve(state.dt, state.time + state.dt, fluid_data);
     if (!fluid_result.converged)
-      throw StepFailure("Fluid: the solve did not converge at step " +
-                        std::to_string(state.step + 1) +
-                        " (t = " + six_digits(state.time) +
-                        " s, dt = " + six_digits(state.dt) +
-                        " s): " + fluid_result.note);
+      throw StepFailure(
+        "Fluid: the solve did not converge at step " +
+        std::to_string(state.step + 1) + " (t = " + six_digits(state.time) +
+        " s, dt = " + six_digits(state.dt) + " s): " + fluid_result.note);
     fluid_iterations_max =
       std::max(fluid_iterations_max, fluid_result.linear_iterations);
     interphase.update_fluid(fluid);
@@ -582,8 +580,8 @@ namespace Sable
     {
       TimerOutput::Scope t(timer, "setup");
       geometry->create_coarse_mesh(triangulation);
-      const auto ids = triangulation.get_boundary_ids();
-      auto named = boundary_conditions.named_ids();
+      const auto ids   = triangulation.get_boundary_ids();
+      auto       named = boundary_conditions.named_ids();
       if (fluid.enabled())
         for (const unsigned int id : fluid.named_ids())
           named.push_back(id);
@@ -689,7 +687,7 @@ namespace Sable
            state.step < run_parameters.max_steps)
       {
         // The last good state, to repeat a failed step from.
-        const State<dim>   good = state;
+        const State<dim> good = state;
         if (fluid.enabled())
           fluid.remember();
         std::ostringstream warm_start;

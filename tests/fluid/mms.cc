@@ -74,15 +74,15 @@ namespace
       return v[c];
     }
     void
-    vector_gradient(const Point<2>              &x,
+    vector_gradient(const Point<2>            &x,
                     std::vector<Tensor<1, 2>> &g) const override
     {
       const double C = std::cos(pi * x[0]) * std::cos(pi * x[1]);
       const double S = std::sin(pi * x[0]) * std::sin(pi * x[1]);
       g[0]           = Tensor<1, 2>({pi * C, -pi * S});
       g[1]           = Tensor<1, 2>({pi * S, -pi * C});
-      g[2]           = Tensor<1, 2>({-pi * std::sin(pi * x[0]) * std::cos(pi * x[1]),
-                                     -pi * std::cos(pi * x[0]) * std::sin(pi * x[1])});
+      g[2] = Tensor<1, 2>({-pi * std::sin(pi * x[0]) * std::cos(pi * x[1]),
+                           -pi * std::cos(pi * x[0]) * std::sin(pi * x[1])});
     }
   };
 
@@ -117,13 +117,13 @@ namespace
     {
       const double sx = std::sin(pi * x[0]), cx = std::cos(pi * x[0]);
       const double sy = std::sin(pi * x[1]), cy = std::cos(pi * x[1]);
-      const double phi = porosity(x);
+      const double phi  = porosity(x);
       const auto   gphi = porosity_gradient(x);
       const double C    = cx * cy;
       // (v.grad) v, tau grad(phi), mu Laplace(v), grad p.
       const Tensor<1, 2> advection({pi * sx * cx, pi * sy * cy});
-      const Tensor<1, 2> tau_gphi({mu * 2 * pi * C * gphi[0],
-                                   -mu * 2 * pi * C * gphi[1]});
+      const Tensor<1, 2> tau_gphi(
+        {mu * 2 * pi * C * gphi[0], -mu * 2 * pi * C * gphi[1]});
       const Tensor<1, 2> laplace = -2 * pi * pi * velocity(x);
       const Tensor<1, 2> grad_p({-pi * sx * cy, -pi * cx * sy});
       const Tensor<1, 2> total =
@@ -176,10 +176,10 @@ namespace
     Sable::BoundaryConditions<2> bc;
     fluid.setup(tria, bc);
 
-    const Porosity         phi;
-    const Source           source;
-    const Force            force;
-    const BoundaryVelocity boundary;
+    const Porosity                  phi;
+    const Source                    source;
+    const Force                     force;
+    const BoundaryVelocity          boundary;
     Sable::FluidVerificationData<2> ver;
     ver.porosity          = &phi;
     ver.body_force        = &force;
@@ -201,9 +201,9 @@ main(int argc, char **argv)
   std::ostringstream out;
   out << std::setprecision(6);
   std::vector<std::vector<double>> e;
-  const char *names[] = {"velocity L2", "pressure L2", "velocity H1"};
+  const char  *names[]    = {"velocity L2", "pressure L2", "velocity H1"};
   const double expected[] = {3, 2, 2}, least[] = {2.8, 1.8, 1.8};
-  bool         ok         = true;
+  bool         ok = true;
   for (unsigned int level = 3; level <= 5; ++level)
     {
       const auto [err, cells] = run(level, false);

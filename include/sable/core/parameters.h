@@ -50,11 +50,11 @@ namespace Sable
     double       retry_factor      = 0.25;
 
     // Material.
-    double              grain_density  = 2500.;
-    double              grain_diameter = 1e-3;
-    double              fluid_density  = 0.;
+    double              grain_density   = 2500.;
+    double              grain_diameter  = 1e-3;
+    double              fluid_density   = 0.;
     double              fluid_viscosity = 1.8e-5;
-    double              phi_max        = 0.6;
+    double              phi_max         = 0.6;
     std::vector<double> gravity;
     double              gravity_magnitude = 9.81;
 

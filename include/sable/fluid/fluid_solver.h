@@ -126,7 +126,7 @@ namespace Sable
      */
     void
     setup(const dealii::parallel::distributed::Triangulation<dim> &tria,
-          const BoundaryConditions<dim>                            &bc);
+          const BoundaryConditions<dim>                           &bc);
 
     /**
      * One step of length @p dt to time @p time with the grains in @p data;
@@ -175,7 +175,8 @@ namespace Sable
     void
     add_output(dealii::DataOut<dim> &data_out) const;
 
-    /** Attach the solution to the next mesh change (refinement, repartition). */
+    /** Attach the solution to the next mesh change (refinement, repartition).
+     */
     void
     prepare_for_mesh_change();
     /** After the mesh change and setup(): interpolate the attached solution. */
@@ -231,6 +232,9 @@ namespace Sable
     double density = 0, viscosity = 1e-3;
 
   private:
+    /** A SolutionTransfer of the current DoFs in `transfer`. */
+    void
+    make_transfer();
     void
     renumber_in_tree_order();
     void
@@ -245,11 +249,11 @@ namespace Sable
     bool                      enable = false;
     std::vector<unsigned int> inlet_ids, outlet_ids, slip_ids;
     std::string               inlet_expression;
-    double                    tolerance          = 1e-8;
-    unsigned int              max_iterations     = 500;
-    unsigned int              max_picard         = 30;
-    double                    picard_tolerance   = 1e-9;
-    bool                      pinned_pressure    = false;
+    double                    tolerance        = 1e-8;
+    unsigned int              max_iterations   = 500;
+    unsigned int              max_picard       = 30;
+    double                    picard_tolerance = 1e-9;
+    bool                      pinned_pressure  = false;
     /** Whether the Schur approximation has its Laplacian part. */
     bool has_laplace = false;
 
@@ -259,9 +263,9 @@ namespace Sable
     dealii::DoFHandler<dim>                                  dof_handler;
     /** The locally owned cells, in tree order. */
     std::vector<typename dealii::DoFHandler<dim>::active_cell_iterator>
-      owned_cells;
-    std::vector<dealii::IndexSet> owned_partitioning, relevant_partitioning;
-    dealii::IndexSet              relevant_dofs;
+                                      owned_cells;
+    std::vector<dealii::IndexSet>     owned_partitioning, relevant_partitioning;
+    dealii::IndexSet                  relevant_dofs;
     dealii::AffineConstraints<double> constraints, schur_constraints;
 
     dealii::TrilinosWrappers::BlockSparseMatrix matrix, preconditioner_matrix;

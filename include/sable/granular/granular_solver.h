@@ -58,7 +58,7 @@ namespace Sable
      * without it the partitioned step diverges above phi_s ~ 0.29 when
      * dt k >> 1 (doc/theory.md).
      */
-    std::vector<double> stabilisation_rate;
+    std::vector<double>                 stabilisation_rate;
     std::vector<dealii::Tensor<1, dim>> fluid_velocity;
     std::vector<double>                 pressure;
     std::vector<dealii::Tensor<1, dim>> pressure_acceleration;

@@ -35,9 +35,9 @@ namespace Sable
      * other DoFHandlers on the same mesh (the fluid's).
      */
     void
-    write(const dealii::DoFHandler<dim>   &dof_handler,
-          const FiniteVolumeGeometry<dim> &geometry,
-          const State<dim>                &state,
+    write(const dealii::DoFHandler<dim>                     &dof_handler,
+          const FiniteVolumeGeometry<dim>                   &geometry,
+          const State<dim>                                  &state,
           const std::function<void(dealii::DataOut<dim> &)> &extra = {});
 
     /** Time of the last output (-1 before the first). */
