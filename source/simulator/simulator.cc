@@ -160,12 +160,12 @@ namespace Sable
     friction.reinit(fv);
     pressure_vector.reinit(fv.owned_dofs, comm);
     state.resize(fv.cells.size());
+    // The fluid's forces follow once the fields are on the new mesh
+    // (refresh_forcing(), by every caller).
     if (fluid.enabled())
       {
         fluid.setup(triangulation, boundary_conditions);
         fluid.finish_mesh_change();
-        interphase.update_fluid(fluid);
-        interphase.granular_forcing(fv, state, forcing);
       }
   }
 
@@ -177,13 +177,15 @@ namespace Sable
       return;
     interphase.update_fluid(fluid);
     interphase.granular_forcing(fv, state, forcing);
+    interphase.fluid_data(fv, state, fluid_data);
   }
 
   template <int dim>
   void
   Simulator<dim>::solve_fluid()
   {
-    interphase.update_fluid(fluid);
+    // The cached fluid averages are those of the current solution: every
+    // change of it (a step, a mesh change, a load, a retry) refreshes them.
     interphase.fluid_data(fv, state, fluid_data);
     fluid_result = fluid.solve(state.dt, state.time + state.dt, fluid_data);
     if (!fluid_result.converged)
@@ -243,6 +245,7 @@ namespace Sable
                   " exceeds Material/Maximum packing fraction = " +
                   std::to_string(run_parameters.phi_max) + "."));
     update_ghosts();
+    refresh_forcing();
   }
 
   template <int dim>
@@ -523,8 +526,8 @@ namespace Sable
         stats.add("stokes_number",
                   interphase.relaxation_time() * speed / geometry->height());
         // Mean pressure and outward volume flux on every boundary id: the
-        // pressure drop and the superficial velocity of a bed.
-        interphase.fluid_data(fv, state, fluid_data);
+        // pressure drop and the superficial velocity of a bed (with the
+        // porosity the fluid step used).
         for (const auto id : triangulation.get_boundary_ids())
           {
             double area = 0, mean = 0, flux = 0;
