@@ -46,6 +46,9 @@ set(SABLE_SOURCES
   source/solid_pressure/solver.cc
   source/solid_pressure/ipopt.cc
   source/solid_pressure/active_set.cc
+  source/turbulence/wall_law.cc
+  source/turbulence/turbulence_models.cc
+  source/turbulence/k_epsilon.cc
   source/fluid/fluid_solver.cc
   source/coupling/interphase.cc
   source/io/output.cc

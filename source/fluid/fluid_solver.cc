@@ -161,9 +161,19 @@ namespace Sable
                         "",
                         Patterns::List(Patterns::Integer(0)),
                         "Boundary ids where the fluid slips (v.n = 0, no "
-                        "tangential stress). Every other id is a no-slip wall "
-                        "that moves as Boundary conditions say (rotating "
-                        "walls).");
+                        "tangential stress). Every other id is a wall that "
+                        "moves as Boundary conditions say (rotating walls): "
+                        "no slip, or the wall function of the turbulence "
+                        "model (Turbulence/Model name).");
+      prm.declare_entry("Driving pressure gradient",
+                        "",
+                        Patterns::List(Patterns::Double(), 0, 3),
+                        "A mean pressure gradient G imposed on top of the "
+                        "computed pressure, in Pa/m: dim numbers separated "
+                        "by commas, e.g. \"-0.01, 0\" (empty: none). The "
+                        "fluid feels -phi G and the grains -phi_s G, as of "
+                        "any pressure gradient; with periodic boundaries it "
+                        "drives a channel or duct flow.");
       prm.declare_entry("Linear solver tolerance",
                         "1e-8",
                         Patterns::Double(1e-14, 1e-1),
@@ -192,6 +202,18 @@ namespace Sable
       parse_ids(prm.get("Outlet boundaries"), "Fluid/Outlet boundaries");
     slip_ids = parse_ids(prm.get("Slip boundaries"), "Fluid/Slip boundaries");
     inlet_expression = prm.get("Inlet velocity");
+    {
+      const auto g = Utilities::split_string_list(
+        prm.get("Driving pressure gradient"));
+      AssertThrow(g.empty() || g.size() == dim,
+                  ExcMessage("Fluid/Driving pressure gradient must have " +
+                             std::to_string(dim) +
+                             " components (it is <" +
+                             prm.get("Driving pressure gradient") + ">)."));
+      driving_gradient = Tensor<1, dim>();
+      for (unsigned int d = 0; d < g.size(); ++d)
+        driving_gradient[d] = Utilities::string_to_double(g[d]);
+    }
     tolerance        = prm.get_double("Linear solver tolerance");
     max_iterations   = prm.get_integer("Maximum linear iterations");
     prm.leave_subsection();
@@ -231,11 +253,33 @@ namespace Sable
   }
 
   template <int dim>
+  FluidBoundary
+  FluidSolver<dim>::boundary_kind(const types::boundary_id id) const
+  {
+    auto has = [id](const std::vector<unsigned int> &ids) {
+      return std::find(ids.begin(), ids.end(), id) != ids.end();
+    };
+    if (has(inlet_ids))
+      return FluidBoundary::inlet;
+    if (has(outlet_ids))
+      return FluidBoundary::outlet;
+    if (has(slip_ids))
+      return FluidBoundary::slip;
+    return FluidBoundary::wall;
+  }
+
+  template <int dim>
   std::string
   FluidSolver<dim>::describe() const
   {
     return "inlets " + list(inlet_ids) + ", outlets " + list(outlet_ids) +
            ", slip " + list(slip_ids) +
+           (wall_law ? ", walls by the wall function (delta = " +
+                         Utilities::to_string(wall_law->distance) + " m)" :
+                       ", no-slip walls") +
+           (driving_gradient.norm() > 0 ? ", driven by a mean pressure "
+                                          "gradient" :
+                                          "") +
            (pinned_pressure ? " (closed: mean p = 0)" : "");
   }
 
@@ -430,13 +474,19 @@ namespace Sable
         DoFTools::make_periodicity_constraints<dim, dim>(pairs, constraints);
     }
 
-    std::set<types::boundary_id> dirichlet;
+    // Walls under a wall law only keep v.n = 0; their shear is a traction.
+    std::set<types::boundary_id> dirichlet,
+      no_normal_flux(slip_ids.begin(), slip_ids.end());
     for (const auto id : tria->get_boundary_ids())
-      if (!periodic.count(id) &&
-          std::find(outlet_ids.begin(), outlet_ids.end(), id) ==
-            outlet_ids.end() &&
-          std::find(slip_ids.begin(), slip_ids.end(), id) == slip_ids.end())
-        dirichlet.insert(id);
+      if (!periodic.count(id))
+        {
+          const FluidBoundary kind = boundary_kind(id);
+          if (kind == FluidBoundary::wall && wall_law &&
+              !ver.boundary_velocity)
+            no_normal_flux.insert(id);
+          else if (kind == FluidBoundary::inlet || kind == FluidBoundary::wall)
+            dirichlet.insert(id);
+        }
 
     FunctionParser<dim> inlet(dim);
     if (!inlet_ids.empty())
@@ -466,15 +516,11 @@ namespace Sable
         VectorTools::interpolate_boundary_values(
           dof_handler, id, g, constraints, vmask);
       }
-    if (!slip_ids.empty())
-      {
-        const std::set<types::boundary_id> slip(slip_ids.begin(),
-                                                slip_ids.end());
-        VectorTools::compute_no_normal_flux_constraints(dof_handler,
-                                                        0,
-                                                        slip,
-                                                        constraints);
-      }
+    if (!no_normal_flux.empty())
+      VectorTools::compute_no_normal_flux_constraints(dof_handler,
+                                                      0,
+                                                      no_normal_flux,
+                                                      constraints);
 
     // The Schur complement approximation: the pressure's hanging nodes, p = 0
     // on the outlets (Cahouet-Chabard), or one DoF pinned in a closed domain.
@@ -539,7 +585,8 @@ namespace Sable
     std::vector<SymmetricTensor<2, dim>> sym_u(n);
     std::vector<double>                  div_u(n), phi_p(n);
     std::vector<Tensor<1, dim>>          grad_p(n);
-    std::vector<Tensor<1, dim>>          u_old(nq), u_adv(nq);
+    std::vector<Tensor<1, dim>>          u_old(nq), u_adv(nq),
+      u_face(face_quadrature.size());
     Vector<double>                       force(dim);
 
     const double rho           = density;
@@ -559,6 +606,8 @@ namespace Sable
         fv[velocity].get_function_values(solution, u_adv);
         const unsigned int   a    = cell->active_cell_index();
         const double         beta = has_ver ? 0. : data.drag[a];
+        const double         mu_eff =
+          mu + (has_ver ? 0. : rho * data.eddy_viscosity[a]);
         const Tensor<1, dim> vs =
           has_ver ? Tensor<1, dim>() : data.grain_velocity[a];
 
@@ -583,7 +632,7 @@ namespace Sable
             // div(phi^2 / reaction grad); of a viscous one, phi / mu M.
             const double c_lap  = reaction > 0 ? por * por / reaction : 0.;
             laplace_local       = laplace_local || c_lap > 0;
-            const double c_mass = por / mu;
+            const double c_mass = por / mu_eff;
             for (unsigned int k = 0; k < n; ++k)
               {
                 phi_u[k]  = fv[velocity].value(k, q);
@@ -600,7 +649,7 @@ namespace Sable
                     local(i, j) +=
                       (reaction * (phi_u[j] * phi_u[i]) +
                        rho * por * ((grad_u[j] * u_adv[q]) * phi_u[i]) +
-                       por * mu *
+                       por * mu_eff *
                          (2. * (sym_u[i] * sym_u[j]) -
                           2. / 3. * div_u[i] * div_u[j]) +
                        por * (grad_p[j] * phi_u[i]) +
@@ -609,7 +658,9 @@ namespace Sable
                     local_pre(i, j) += c_lap * (grad_p[i] * grad_p[j]) * JxW;
                   }
                 local_rhs(i) +=
-                  ((rho * por * inv_dt * u_old[q] + beta * vs + f) * phi_u[i] -
+                  ((rho * por * inv_dt * u_old[q] + beta * vs + f -
+                    por * driving_gradient) *
+                     phi_u[i] -
                    s * phi_p[i]) *
                   JxW;
                 local_mass(i) += c_mass * phi_p[i] * JxW;
@@ -617,16 +668,22 @@ namespace Sable
           }
 
         // Boundary terms of the weak continuity equation on every boundary
-        // face, and of the zero-traction condition on the outlets.
+        // face, of the zero-traction condition on the outlets and of the wall
+        // shear phi rho u_tau^2 on the walls of a wall law, linearised as
+        // phi gamma (v - v_wall) with gamma = rho u_tau^2 / |v - v_wall| of
+        // the last iterate (finite at rest: mu_f / delta).
         for (const auto f : cell->face_indices())
           {
             if (!cell->at_boundary(f) || cell->has_periodic_neighbor(f))
               continue;
-            const bool outlet =
-              std::find(outlet_ids.begin(),
-                        outlet_ids.end(),
-                        cell->face(f)->boundary_id()) != outlet_ids.end();
+            const types::boundary_id id   = cell->face(f)->boundary_id();
+            const FluidBoundary      kind = boundary_kind(id);
+            const bool outlet = kind == FluidBoundary::outlet;
+            const bool sheared =
+              kind == FluidBoundary::wall && wall_law && !ver.boundary_velocity;
             ffv.reinit(cell, f);
+            if (sheared)
+              ffv[velocity].get_function_values(solution, u_face);
             for (unsigned int q = 0; q < face_quadrature.size(); ++q)
               {
                 const Point<dim> &x = ffv.quadrature_point(q);
@@ -634,18 +691,34 @@ namespace Sable
                   has_ver ? ver.porosity->value(x) : data.porosity[a];
                 const Tensor<1, dim> &normal = ffv.normal_vector(q);
                 const double          JxW    = ffv.JxW(q);
+                Tensor<1, dim>        v_wall;
+                double                gamma = 0;
+                if (sheared)
+                  {
+                    v_wall             = bc->wall_velocity(id, x);
+                    const double speed = (u_face[q] - v_wall).norm();
+                    const double u_tau = wall_law->friction_velocity(speed);
+                    gamma = speed > 0 ? rho * u_tau * u_tau / speed :
+                                        mu / wall_law->distance;
+                  }
                 for (unsigned int i = 0; i < n; ++i)
                   {
                     const double pi = ffv[pressure].value(i, q);
-                    const double ui = ffv[velocity].value(i, q) * normal;
+                    const auto   wi = ffv[velocity].value(i, q);
+                    const double ui = wi * normal;
                     for (unsigned int j = 0; j < n; ++j)
                       {
-                        const double uj = ffv[velocity].value(j, q) * normal;
+                        const auto   wj = ffv[velocity].value(j, q);
+                        const double uj = wj * normal;
                         local(i, j) -= por * pi * uj * JxW;
                         if (outlet)
                           local(i, j) -=
                             por * ffv[pressure].value(j, q) * ui * JxW;
+                        if (sheared)
+                          local(i, j) += por * gamma * (wj * wi) * JxW;
                       }
+                    if (sheared)
+                      local_rhs(i) += por * gamma * (v_wall * wi) * JxW;
                   }
               }
           }
@@ -869,6 +942,77 @@ namespace Sable
         velocity[a] /= volume;
         pressure[a] /= volume;
         pressure_gradient[a] /= volume;
+        pressure_gradient[a] += driving_gradient;
+      }
+  }
+
+  template <int dim>
+  void
+  FluidSolver<dim>::turbulence_input(const FiniteVolumeGeometry<dim> &geometry,
+                                     TurbulenceInput<dim> &input) const
+  {
+    const unsigned int n = tria->n_active_cells();
+    input.cell_velocity.assign(n, Tensor<1, dim>());
+    input.strain_rate_squared.assign(n, 0.);
+    const QGauss<dim>                quadrature(fe.degree + 1);
+    FEValues<dim>                    fv(fe,
+                     quadrature,
+                     update_values | update_gradients | update_JxW_values);
+    const FEValuesExtractors::Vector v(0);
+    std::vector<Tensor<1, dim>>      vq(quadrature.size());
+    std::vector<SymmetricTensor<2, dim>> sq(quadrature.size());
+    for (const auto &cell : dof_handler.active_cell_iterators())
+      {
+        if (cell->is_artificial())
+          continue;
+        fv.reinit(cell);
+        fv[v].get_function_values(solution, vq);
+        fv[v].get_function_symmetric_gradients(solution, sq);
+        const unsigned int a      = cell->active_cell_index();
+        double             volume = 0;
+        for (unsigned int q = 0; q < quadrature.size(); ++q)
+          {
+            input.cell_velocity[a] += vq[q] * fv.JxW(q);
+            input.strain_rate_squared[a] += 2. * (sq[q] * sq[q]) * fv.JxW(q);
+            volume += fv.JxW(q);
+          }
+        input.cell_velocity[a] /= volume;
+        input.strain_rate_squared[a] /= volume;
+      }
+
+    const unsigned int nb = geometry.boundary_faces.size();
+    input.face_velocity.assign(nb, Tensor<1, dim>());
+    input.wall_velocity.assign(nb, Tensor<1, dim>());
+    input.face_kind.assign(nb, FluidBoundary::wall);
+    const QGauss<dim - 1> face_quadrature(fe.degree + 1);
+    FEFaceValues<dim>     ffv(fe,
+                          face_quadrature,
+                          update_values | update_quadrature_points |
+                            update_JxW_values);
+    std::vector<Tensor<1, dim>> fq(face_quadrature.size());
+    for (unsigned int b = 0; b < nb; ++b)
+      {
+        const auto &face = geometry.boundary_faces[b];
+        input.face_kind[b] = boundary_kind(face.id);
+        const typename DoFHandler<dim>::active_cell_iterator cell(
+          tria,
+          geometry.cells[face.a].iterator->level(),
+          geometry.cells[face.a].iterator->index(),
+          &dof_handler);
+        ffv.reinit(cell, face.face_no);
+        ffv[v].get_function_values(solution, fq);
+        double area = 0;
+        for (unsigned int q = 0; q < face_quadrature.size(); ++q)
+          {
+            input.face_velocity[b] += fq[q] * ffv.JxW(q);
+            if (input.face_kind[b] == FluidBoundary::wall)
+              input.wall_velocity[b] +=
+                bc->wall_velocity(face.id, ffv.quadrature_point(q)) *
+                ffv.JxW(q);
+            area += ffv.JxW(q);
+          }
+        input.face_velocity[b] /= area;
+        input.wall_velocity[b] /= area;
       }
   }
 

@@ -5,8 +5,10 @@
 #include <sable/granular/granular_solver.h>
 #include <sable/io/postprocessor.h>
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
+#include <limits>
 #include <iomanip>
 #include <sstream>
 
@@ -494,8 +496,145 @@ namespace Sable
     double   radius     = 0.05;
     double   last_angle = 0;
   };
+
+  /**
+   * The fluid across a channel: the bulk velocity (the volume mean of the
+   * velocity along the flow axis, column fluid_bulk_velocity) after every
+   * step and, at the end of the run, the profile of the velocity, k,
+   * epsilon and nu_t in bins along the wall-normal axis (file
+   * fluid_profile.csv in the output directory; each cell counts in the bin
+   * of its centroid, so give as many bins as cells across).
+   */
+  template <int dim>
+  class FluidProfile : public Postprocessor<dim>
+  {
+  public:
+    /** Declare the entries of subsection "Fluid profile". */
+    static void
+    declare_parameters(ParameterHandler &prm)
+    {
+      prm.declare_entry("Wall-normal axis",
+                        "1",
+                        Patterns::Integer(0, 2),
+                        "The coordinate across the channel (0: x, 1: y, "
+                        "2: z).");
+      prm.declare_entry("Flow axis",
+                        "0",
+                        Patterns::Integer(0, 2),
+                        "The coordinate along the flow.");
+      prm.declare_entry("Number of bins",
+                        "16",
+                        Patterns::Integer(1),
+                        "Bins of the profile across the channel.");
+    }
+
+    void
+    parse_parameters(ParameterHandler &prm) override
+    {
+      normal = prm.get_integer("Wall-normal axis");
+      flow   = prm.get_integer("Flow axis");
+      bins   = prm.get_integer("Number of bins");
+      AssertThrow(normal < dim && flow < dim && normal != flow,
+                  ExcMessage("Postprocess/Fluid profile: the wall-normal "
+                             "and flow axes must differ and be below the "
+                             "dimension."));
+    }
+
+    void
+    execute(const StepContext<dim> &ctx, Statistics &statistics) override
+    {
+      AssertThrow(ctx.fluid_velocity,
+                  ExcMessage("Postprocess/Fluid profile needs Fluid/Enabled "
+                             "= true."));
+      double volume = 0, flux = 0;
+      for (const auto &c : ctx.geometry.cells)
+        if (c.owned)
+          {
+            volume += c.volume;
+            flux += c.volume *
+                    (*ctx.fluid_velocity)[c.iterator->active_cell_index()][flow];
+          }
+      const MPI_Comm comm = ctx.geometry.communicator;
+      bulk = Utilities::MPI::sum(flux, comm) / Utilities::MPI::sum(volume, comm);
+      statistics.add("fluid_bulk_velocity", bulk);
+    }
+
+    void
+    end_of_run(const StepContext<dim> &ctx) override
+    {
+      const auto &cells = ctx.geometry.cells;
+      double      lo = std::numeric_limits<double>::max(), hi = -lo;
+      for (const auto &c : cells)
+        if (c.owned)
+          for (const auto v : c.iterator->vertex_indices())
+            {
+              lo = std::min(lo, c.iterator->vertex(v)[normal]);
+              hi = std::max(hi, c.iterator->vertex(v)[normal]);
+            }
+      const MPI_Comm comm = ctx.geometry.communicator;
+      lo                  = Utilities::MPI::min(lo, comm);
+      hi                  = Utilities::MPI::max(hi, comm);
+      // Per bin: volume, and volume times u, k, epsilon, nu_t.
+      std::vector<double> sums(5 * bins, 0.);
+      for (const auto &c : cells)
+        if (c.owned)
+          {
+            const unsigned int a = c.iterator->active_cell_index();
+            const unsigned int i = std::min<unsigned int>(
+              bins - 1,
+              static_cast<unsigned int>((c.centroid[normal] - lo) /
+                                        (hi - lo) * bins));
+            const unsigned int local =
+              &c - &cells[0];
+            sums[5 * i] += c.volume;
+            sums[5 * i + 1] += c.volume * (*ctx.fluid_velocity)[a][flow];
+            sums[5 * i + 2] += c.volume * ctx.state.turbulent_energy[local];
+            sums[5 * i + 3] += c.volume * ctx.state.dissipation[local];
+            if (ctx.eddy_viscosity)
+              sums[5 * i + 4] += c.volume * (*ctx.eddy_viscosity)[a];
+          }
+      Utilities::MPI::sum(sums, comm, sums);
+      if (Utilities::MPI::this_mpi_process(comm) != 0)
+        return;
+      const std::string name = ctx.run.output_directory + "/fluid_profile.csv";
+      std::ofstream     out(name);
+      out << axis_name[normal] << ",velocity,k,epsilon,nu_t\n"
+          << std::setprecision(10);
+      for (unsigned int i = 0; i < bins; ++i)
+        if (sums[5 * i] > 0)
+          {
+            out << lo + (i + 0.5) * (hi - lo) / bins;
+            for (unsigned int j = 1; j < 5; ++j)
+              out << ',' << sums[5 * i + j] / sums[5 * i];
+            out << '\n';
+          }
+      AssertThrow(out,
+                  ExcMessage("Fluid profile: cannot write <" + name + ">."));
+    }
+
+    void
+    summary(std::ostream &out) const override
+    {
+      out << "fluid profile: bulk velocity " << six_digits(bulk) << " m/s\n";
+    }
+
+    void
+    serialize(Archive &archive) override
+    {
+      archive &bulk;
+    }
+
+  private:
+    unsigned int normal = 1, flow = 0, bins = 16;
+    double       bulk   = 0;
+  };
 } // namespace Sable
 
+SABLE_REGISTER_PLUGIN(Sable::Postprocessor,
+                      Sable::FluidProfile,
+                      "fluid profile",
+                      "bulk velocity and the velocity, k, epsilon and nu_t "
+                      "across a channel")
 SABLE_REGISTER_PLUGIN(Sable::Postprocessor,
                       Sable::RegionAverage,
                       "region average",

@@ -214,7 +214,8 @@ namespace Sable
             if (cell->at_boundary(f))
               {
                 BoundaryFace b;
-                b.a      = k;
+                b.a       = k;
+                b.face_no = f;
                 b.id     = cell->face(f)->boundary_id();
                 b.kind   = bc.kind(b.id);
                 b.center = cell->face(f)->center();

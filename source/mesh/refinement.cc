@@ -328,8 +328,9 @@ namespace Sable
     const MPI_Comm comm = tria.get_communicator();
     // Fields per active cell: phi, phi v (momentum per volume), p and
     // d(phi)/dt (whose volume-weighted mean keeps the rate of the solid
-    // volume, as phi's keeps the volume).
-    const unsigned int          nfields = dim + 3;
+    // volume, as phi's keeps the volume), k and epsilon (means of positive
+    // values stay positive).
+    const unsigned int          nfields = dim + 5;
     std::vector<Vector<double>> in(nfields,
                                    Vector<double>(tria.n_active_cells()));
     double                      volume_before = 0;
@@ -343,6 +344,8 @@ namespace Sable
             in[1 + d][a] = state.phi[i] * state.velocity[i][d];
           in[dim + 1][a] = state.pressure[i];
           in[dim + 2][a] = state.solid_rate[i];
+          in[dim + 3][a] = state.turbulent_energy[i];
+          in[dim + 4][a] = state.dissipation[i];
           volume_before += state.phi[i] * geometry.cells[i].volume;
         }
     volume_before = Utilities::MPI::sum(volume_before, comm);
@@ -394,6 +397,8 @@ namespace Sable
             state.velocity[i][d] = phi > 0 ? out[1 + d][a] / phi : 0.;
           state.pressure[i]   = out[dim + 1][a];
           state.solid_rate[i] = out[dim + 2][a];
+          state.turbulent_energy[i] = out[dim + 3][a];
+          state.dissipation[i]      = out[dim + 4][a];
           volume_after += phi * geometry.cells[i].volume;
         }
     volume_after         = Utilities::MPI::sum(volume_after, comm);

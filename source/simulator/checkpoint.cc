@@ -208,11 +208,11 @@ namespace Sable
     using FieldTransfer =
       parallel::distributed::CellDataTransfer<dim, dim, Vector<double>>;
 
-    /** phi, v (dim), p, d(phi)/dt per cell. */
+    /** phi, v (dim), p, d(phi)/dt, k, epsilon per cell. */
     template <int dim>
-    constexpr unsigned int n_fields = dim + 3;
+    constexpr unsigned int n_fields = dim + 5;
 
-    /** phi, v (dim), p, d(phi)/dt of the owned cells, by active cell index. */
+    /** The fields of the owned cells, by active cell index. */
     template <int dim>
     std::vector<Vector<double>>
     pack_fields(const FiniteVolumeGeometry<dim> &fv,
@@ -230,6 +230,8 @@ namespace Sable
               fields[1 + d][a] = state.velocity[i][d];
             fields[dim + 1][a] = state.pressure[i];
             fields[dim + 2][a] = state.solid_rate[i];
+            fields[dim + 3][a] = state.turbulent_energy[i];
+            fields[dim + 4][a] = state.dissipation[i];
           }
       return fields;
     }
@@ -250,6 +252,8 @@ namespace Sable
               state.velocity[i][d] = fields[1 + d][a];
             state.pressure[i]   = fields[dim + 1][a];
             state.solid_rate[i] = fields[dim + 2][a];
+            state.turbulent_energy[i] = fields[dim + 3][a];
+            state.dissipation[i]      = fields[dim + 4][a];
           }
     }
 
@@ -283,7 +287,7 @@ namespace Sable
     }
 
     /** Format tag of the files: bump it when their layout changes. */
-    constexpr unsigned int format_version = 2;
+    constexpr unsigned int format_version = 3;
   } // namespace
 
   template <int dim>

@@ -38,6 +38,7 @@ namespace Sable
     FrictionSolver<2>::declare_parameters(prm);
     FluidSolver<2>::declare_parameters(prm);
     Interphase<2>::declare_parameters(prm);
+    declare_turbulence_parameters(prm);
     AdaptiveRefinement<2>::declare_parameters(prm);
     declare_postprocessor_parameters(prm);
     CheckpointParameters::declare_parameters(prm);
@@ -131,6 +132,10 @@ namespace Sable
     granular.set_friction(&friction);
     fluid.parse_parameters(prm, run_parameters);
     interphase.parse_parameters(prm, run_parameters);
+    turbulence = create_turbulence_model<dim>(prm, run_parameters);
+    turbulent  = fluid.enabled() && turbulence->wall_law() != nullptr;
+    if (fluid.enabled())
+      fluid.set_wall_law(turbulence->wall_law());
     if (fluid.enabled())
       granular.set_forcing(&forcing);
     for (const unsigned int id : boundary_conditions.inflow_boundaries())
@@ -178,6 +183,7 @@ namespace Sable
     interphase.update_fluid(fluid);
     interphase.granular_forcing(fv, state, forcing);
     interphase.fluid_data(fv, state, fluid_data);
+    turbulence->eddy_viscosity(fv, state, fluid_data.eddy_viscosity);
   }
 
   template <int dim>
@@ -187,6 +193,7 @@ namespace Sable
     // The cached fluid averages are those of the current solution: every
     // change of it (a step, a mesh change, a load, a retry) refreshes them.
     interphase.fluid_data(fv, state, fluid_data);
+    turbulence->eddy_viscosity(fv, state, fluid_data.eddy_viscosity);
     fluid_result = fluid.solve(state.dt, state.time + state.dt, fluid_data);
     if (!fluid_result.converged)
       throw StepFailure(
@@ -197,6 +204,21 @@ namespace Sable
       std::max(fluid_iterations_max, fluid_result.linear_iterations);
     interphase.update_fluid(fluid);
     interphase.granular_forcing(fv, state, forcing);
+    if (turbulent)
+      {
+        // k and epsilon follow the new velocity; their nu_t is the next
+        // step's (doc/theory.md).
+        fluid.turbulence_input(fv, turbulence_input);
+        turbulence_result =
+          turbulence->advance(state.dt, fv, turbulence_input, state);
+        if (!turbulence_result.converged)
+          throw StepFailure("Turbulence: at step " +
+                            std::to_string(state.step + 1) + " (t = " +
+                            six_digits(state.time) + " s): " +
+                            turbulence_result.note);
+        exchange.update(state.turbulent_energy);
+        exchange.update(state.dissipation);
+      }
   }
 
   template <int dim>
@@ -204,9 +226,37 @@ namespace Sable
   Simulator<dim>::write_output()
   {
     if (fluid.enabled())
-      output.write(dof_handler, fv, state, [this](DataOut<dim> &data_out) {
-        fluid.add_output(data_out);
-      });
+      {
+        // The turbulence fields as cell data, by active cell index.
+        const unsigned int n = triangulation.n_active_cells();
+        Vector<double>     k(n), epsilon(n), nu_t(n);
+        if (turbulent)
+          {
+            std::vector<double> viscosity;
+            turbulence->eddy_viscosity(fv, state, viscosity);
+            for (unsigned int c = 0; c < fv.cells.size(); ++c)
+              if (fv.cells[c].owned)
+                {
+                  const unsigned int a = fv.cells[c].iterator->active_cell_index();
+                  k[a]       = state.turbulent_energy[c];
+                  epsilon[a] = state.dissipation[c];
+                  nu_t[a]    = viscosity[a];
+                }
+          }
+        output.write(dof_handler, fv, state, [&](DataOut<dim> &data_out) {
+          fluid.add_output(data_out);
+          if (turbulent)
+            {
+              data_out.add_data_vector(k, "k", DataOut<dim>::type_cell_data);
+              data_out.add_data_vector(epsilon,
+                                       "epsilon",
+                                       DataOut<dim>::type_cell_data);
+              data_out.add_data_vector(nu_t,
+                                       "nu_t",
+                                       DataOut<dim>::type_cell_data);
+            }
+        });
+      }
     else
       output.write(dof_handler, fv, state);
   }
@@ -244,6 +294,8 @@ namespace Sable
                   "Initial condition: phi_s = " + std::to_string(worst) +
                   " exceeds Material/Maximum packing fraction = " +
                   std::to_string(run_parameters.phi_max) + "."));
+    if (fluid.enabled())
+      turbulence->set_initial_condition(fv, state);
     update_ghosts();
     refresh_forcing();
   }
@@ -255,6 +307,11 @@ namespace Sable
     exchange.update(state.phi);
     exchange.update(state.velocity);
     exchange.update(state.pressure);
+    if (turbulent)
+      {
+        exchange.update(state.turbulent_energy);
+        exchange.update(state.dissipation);
+      }
   }
 
   template <int dim>
@@ -536,6 +593,17 @@ namespace Sable
             stats.add("fluid_outflux_" + std::to_string(id), flux);
           }
       }
+    if (turbulent)
+      {
+        turbulence->eddy_viscosity(fv, state, eddy_viscosity);
+        const TurbulenceResult &t = turbulence_result;
+        stats.add("turbulence_iterations", state.step ? t.iterations : 0);
+        stats.add("turbulence_y_plus_min", state.step ? t.y_plus_min : 0.);
+        stats.add("turbulence_y_plus_max", state.step ? t.y_plus_max : 0.);
+        stats.add("turbulence_viscosity_ratio",
+                  state.step ? t.max_viscosity_ratio : 0.);
+        stats.add("turbulence_floored_cells", state.step ? t.floored_cells : 0);
+      }
     stats.add("wall_time", wall_clock.wall_time());
 
     // What entered minus what left through the boundary in this step.
@@ -550,7 +618,9 @@ namespace Sable
                                exchange_volume,
                                qp_result.residual,
                                qp_parameters.tolerance,
-                               state.step ? transport_mismatch : 0.};
+                               state.step ? transport_mismatch : 0.,
+                               fluid_context(),
+                               turbulent ? &eddy_viscosity : nullptr};
     for (auto &p : postprocessors)
       p->execute(ctx, stats);
     stats.end_row();
@@ -645,8 +715,9 @@ namespace Sable
           << '\n'
           << "  friction: " << friction.describe() << '\n'
           << (fluid.enabled() ?
-                "  fluid: porosity-weighted Navier-Stokes (Q2-Q1, laminar), " +
-                  fluid.describe() + "; drag " + interphase.describe() +
+                "  fluid: porosity-weighted Navier-Stokes (Q2-Q1, " +
+                  turbulence->describe() + "), " + fluid.describe() +
+                  "; drag " + interphase.describe() +
                   "\n  Stokes number St = tau_s / tau_f: tau_s = rho_s d^2 / "
                   "(18 mu_f) = " +
                   six_digits(interphase.relaxation_time()) +
@@ -776,7 +847,9 @@ namespace Sable
                                  0.,
                                  stats.last("qp_kkt_residual"),
                                  qp_parameters.tolerance,
-                                 stats.last("qp_transport_mismatch")};
+                                 stats.last("qp_transport_mismatch"),
+                                 fluid_context(),
+                                 turbulent ? &eddy_viscosity : nullptr};
       for (auto &p : postprocessors)
         p->end_of_run(ctx);
     }

@@ -8,7 +8,8 @@
 namespace Sable
 {
   /**
-   * The fields of the granular phase, cell-wise (DG0), indexed by the local
+   * The cell-wise (DG0) fields of the run: those of the granular phase and
+   * the turbulence model's, indexed by the local
    * cell index of FiniteVolumeGeometry (owned cells and one ghost layer; the
    * ghost entries are valid after each exchange).
    */
@@ -26,6 +27,11 @@ namespace Sable
      * fluid's continuity equation div(phi v) = d(phi_s)/dt.
      */
     std::vector<double> solid_rate;
+    /** Turbulent kinetic energy k of the fluid, in m^2/s^2 (zero when the
+     * fluid is laminar). */
+    std::vector<double> turbulent_energy;
+    /** Its dissipation rate epsilon, in m^2/s^3. */
+    std::vector<double> dissipation;
 
     double       time = 0;
     double       dt   = 0;
@@ -39,6 +45,8 @@ namespace Sable
       velocity.resize(n);
       pressure.resize(n);
       solid_rate.resize(n);
+      turbulent_energy.resize(n);
+      dissipation.resize(n);
     }
   };
 } // namespace Sable

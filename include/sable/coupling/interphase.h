@@ -64,6 +64,14 @@ namespace Sable
              (18. * run.fluid_viscosity);
     }
 
+    /** The cached cell averages of the fluid velocity, by
+     * active_cell_index (owned and ghost cells). */
+    const std::vector<dealii::Tensor<1, dim>> &
+    fluid_cell_velocity() const
+    {
+      return fluid_velocity;
+    }
+
     /** The drag law, in words. */
     std::string
     describe() const

@@ -15,7 +15,10 @@
 #include <deal.II/numerics/data_out.h>
 
 #include <sable/core/parameters.h>
+#include <sable/mesh/finite_volume_geometry.h>
 #include <sable/mesh/geometry.h>
+#include <sable/turbulence/turbulence_model.h>
+#include <sable/turbulence/wall_law.h>
 
 #include <memory>
 #include <string>
@@ -37,8 +40,10 @@ namespace Sable
     std::vector<double>                 drag;
     std::vector<double>                 solid_rate;
     std::vector<dealii::Tensor<1, dim>> grain_velocity;
+    /** The turbulence model's eddy viscosity nu_t, in m^2/s. */
+    std::vector<double> eddy_viscosity;
 
-    /** Size for @p n active cells: clear fluid, no grains. */
+    /** Size for @p n active cells: clear laminar fluid, no grains. */
     void
     reinit(const unsigned int n)
     {
@@ -46,6 +51,7 @@ namespace Sable
       drag.assign(n, 0.);
       solid_rate.assign(n, 0.);
       grain_velocity.assign(n, dealii::Tensor<1, dim>());
+      eddy_viscosity.assign(n, 0.);
     }
   };
 
@@ -84,7 +90,10 @@ namespace Sable
    *     = beta (v_s - v),
    *   div(phi v) = d(phi_s)/dt,
    *
-   * tau = mu_f (grad v + grad v^T - 2/3 div v I). p is the pressure less the
+   * tau = (mu_f + rho_f nu_t) (grad v + grad v^T - 2/3 div v I), nu_t the
+   * turbulence model's eddy viscosity (zero when laminar). With a wall law,
+   * the walls are slip boundaries under the wall shear of the law (see
+   * WallLaw). p is the pressure less the
    * hydrostatic part rho_f g.x, so gravity does not appear and the grains
    * feel the buoyancy of the hydrostatic part through their reduced gravity
    * (1 - rho_f / rho_s) g. One time step is backward Euler with the
@@ -146,6 +155,28 @@ namespace Sable
     cell_averages(std::vector<dealii::Tensor<1, dim>> &velocity,
                   std::vector<double>                 &pressure,
                   std::vector<dealii::Tensor<1, dim>> &pressure_gradient) const;
+
+    /**
+     * Use the wall function @p law on the walls (nullptr: no-slip walls).
+     * The object must outlive the solver's use of it.
+     */
+    void
+    set_wall_law(const WallLaw *law)
+    {
+      wall_law = law;
+    }
+
+    /** What the boundary @p id is for the fluid. */
+    FluidBoundary
+    boundary_kind(const dealii::types::boundary_id id) const;
+
+    /**
+     * What a turbulence model needs of the current solution, on the cells and
+     * boundary faces of @p geometry (the same mesh).
+     */
+    void
+    turbulence_input(const FiniteVolumeGeometry<dim> &geometry,
+                     TurbulenceInput<dim>            &input) const;
 
     /** The largest fluid speed, in m/s (MPI maximum). */
     double
@@ -249,6 +280,10 @@ namespace Sable
     bool                      enable = false;
     std::vector<unsigned int> inlet_ids, outlet_ids, slip_ids;
     std::string               inlet_expression;
+    /** The imposed mean pressure gradient G: the momentum equation has
+     * -phi (grad p + G). */
+    dealii::Tensor<1, dim> driving_gradient;
+    const WallLaw         *wall_law = nullptr;
     double                    tolerance        = 1e-8;
     unsigned int              max_iterations   = 500;
     unsigned int              max_picard       = 30;

@@ -34,6 +34,12 @@ namespace Sable
      * the QP constrained (invariant 6).
      */
     double transport_mismatch;
+    /** The fluid's cell-averaged velocity by active_cell_index (owned
+     * cells), or nullptr without a fluid. */
+    const std::vector<dealii::Tensor<1, dim>> *fluid_velocity = nullptr;
+    /** The eddy viscosity nu_t by active_cell_index (owned cells), or
+     * nullptr without a turbulence model. */
+    const std::vector<double> *eddy_viscosity = nullptr;
   };
 
   /**

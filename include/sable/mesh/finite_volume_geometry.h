@@ -55,6 +55,8 @@ namespace Sable
     struct BoundaryFace
     {
       unsigned int               a;
+      /** The face's number in cell a. */
+      unsigned int               face_no;
       dealii::types::boundary_id id;
       BoundaryKind               kind;
       /** Outward unit normal. */

@@ -25,6 +25,7 @@
 #include <sable/simulator/checkpoint.h>
 #include <sable/solid_pressure/qp.h>
 #include <sable/solid_pressure/solver.h>
+#include <sable/turbulence/turbulence_model.h>
 
 #include <memory>
 #include <stdexcept>
@@ -164,6 +165,21 @@ namespace Sable
     InterphaseForcing<dim> forcing;
     FluidResult            fluid_result;
     unsigned int           fluid_iterations_max = 0;
+
+    std::unique_ptr<TurbulenceModel<dim>> turbulence;
+    TurbulenceInput<dim>                  turbulence_input;
+    TurbulenceResult                      turbulence_result;
+    /** Whether the model is other than laminar (it has fields). */
+    bool turbulent = false;
+    /** nu_t of the current fields, by active cell index (for output). */
+    std::vector<double> eddy_viscosity;
+
+    /** The fluid velocity the postprocessors see (nullptr: no fluid). */
+    const std::vector<dealii::Tensor<1, dim>> *
+    fluid_context() const
+    {
+      return fluid.enabled() ? &interphase.fluid_cell_velocity() : nullptr;
+    }
 
     AdaptiveRefinement<dim>                          refinement;
     std::vector<std::unique_ptr<Postprocessor<dim>>> postprocessors;
