@@ -5,8 +5,8 @@ The hopper is a vertical bin of width W and height H on top of a converging
 section whose straight walls make the angle ALPHA with the vertical and end in
 a bottom orifice of width w:
 
-        y = h_c + H  +------------------+   top        (physical 3)
-                     |                  |
+        y = h_c + H  +-----[ chute ]----+   top        (physical 3; the
+                     |                  |   chute 4 with --chute-width)
                      |       bin        |   bin sides  (physical 0)
                      |                  |
         y = h_c      +------------------+
@@ -29,17 +29,20 @@ the cone down to the narrow orifice; --uniform-cone spaces them evenly.
 Usage:
   make_hopper_msh.py [--bin-width W] [--bin-height H] [--orifice-width w]
                      [--angle DEG] [--nx N] [--ny-bin N] [--ny-cone N]
-                     [--uniform-cone] [-o FILE]
+                     [--uniform-cone] [--chute-width C] [-o FILE]
+
+With --chute-width C the top edges whose midpoints lie within C/2 of the
+axis get the physical tag 4 ("chute"): a charging opening in the roof.
 """
 import argparse
 import math
 import sys
 
 # Physical tags (deal.II boundary ids / material id).
-WALL, ORIFICE, TOP, GRAINS = 0, 2, 3, 1
+WALL, ORIFICE, TOP, GRAINS, CHUTE = 0, 2, 3, 1, 4
 # Elementary tags: the geometric piece each element lies on.
 ENTITY = {"orifice": 1, "right cone": 2, "right bin": 3, "top": 4,
-          "left bin": 5, "left cone": 6, "surface": 1}
+          "left bin": 5, "left cone": 6, "chute": 7, "surface": 1}
 
 
 def row_heights(width, bin_height, orifice, angle, ny_bin, ny_cone, uniform):
@@ -88,7 +91,11 @@ def build(args):
         piece = "right cone" if j < args.ny_cone else "right bin"
         lines.append((node(nx, j), node(nx, j + 1), WALL, ENTITY[piece]))
     for i in range(nx, 0, -1):
-        lines.append((node(i, ny), node(i - 1, ny), TOP, ENTITY["top"]))
+        middle = 0.5 * (nodes[node(i, ny) - 1][0] + nodes[node(i - 1, ny) - 1][0])
+        if abs(middle) < 0.5 * args.chute_width:
+            lines.append((node(i, ny), node(i - 1, ny), CHUTE, ENTITY["chute"]))
+        else:
+            lines.append((node(i, ny), node(i - 1, ny), TOP, ENTITY["top"]))
     for j in range(ny, 0, -1):
         piece = "left cone" if j <= args.ny_cone else "left bin"
         lines.append((node(0, j), node(0, j - 1), WALL, ENTITY[piece]))
@@ -104,10 +111,13 @@ def signed_area(nodes, quad):
 
 def write_msh(out, nodes, quads, lines):
     """MSH 2.2 ASCII: element line = number, type, 2 tags, node numbers."""
+    chute = any(line[2] == CHUTE for line in lines)
     out.write("$MeshFormat\n2.2 0 8\n$EndMeshFormat\n")
-    out.write("$PhysicalNames\n4\n")
+    out.write("$PhysicalNames\n%d\n" % (5 if chute else 4))
     out.write('1 %d "walls"\n1 %d "orifice"\n1 %d "top"\n2 %d "grains"\n'
               % (WALL, ORIFICE, TOP, GRAINS))
+    if chute:
+        out.write('1 %d "chute"\n' % CHUTE)
     out.write("$EndPhysicalNames\n")
     out.write("$Nodes\n%d\n" % len(nodes))
     for k, (x, y) in enumerate(nodes, start=1):
@@ -145,6 +155,9 @@ def main():
     ap.add_argument("--uniform-cone", action="store_true",
                     help="space the rows of the converging section evenly "
                          "instead of geometrically")
+    ap.add_argument("--chute-width", type=float, default=0.0,
+                    help="width of a charging chute in the middle of the top "
+                         "(physical tag 4), in m; 0 for none")
     ap.add_argument("-o", "--output", default="hopper.msh",
                     help="the .msh file to write ('-' for standard output)")
     args = ap.parse_args()
@@ -155,6 +168,8 @@ def main():
         ap.error("need a positive bin height")
     if not 0 < args.angle < 90:
         ap.error("need 0 < angle < 90 degrees")
+    if not 0 <= args.chute_width < args.bin_width:
+        ap.error("need 0 <= chute width < bin width")
     if min(args.nx, args.ny_bin, args.ny_cone) < 1:
         ap.error("need at least one cell in each direction")
 

@@ -2,6 +2,11 @@
 """Turn Sable's VTU output into PNG snapshots of phi_s and p_s (2D runs).
 
 Usage: plot_fields.py OUTPUT_DIR [--times t1,t2,...] [--out PREFIX]
+                      [--fields phi_s,p_s]
+
+--fields names the panels: any scalar of the output (phi_s, p_s, p_f, k,
+epsilon, nu_t, ...) or |name| for the magnitude of a vector (|v_f|, |v_s|).
+Each cell shows the mean over its vertices.
 
 Reads solution.pvd, the .pvtu records and their .vtu pieces as deal.II writes
 them (zlib-compressed base64 binary), and draws each cell as a polygon
@@ -57,16 +62,25 @@ def read_vtu(path):
         # VTK quads are already a loop (counter-clockwise).
         polys.append([(xyz[3 * i], xyz[3 * i + 1]) for i in ids])
         start = end
-    point_data = {}
+    values = {}
     pd = piece.find("PointData")
     if pd is not None:
         for a in pd.findall("DataArray"):
-            point_data[a.get("Name")] = decode(a.text, a.get("type"))
-    # Cell data are written per vertex of each patch: take the first vertex.
-    values = {}
-    start = 0
-    for name, data in point_data.items():
-        values[name] = [data[conn[s]] for s in [0] + list(offs[:-1])]
+            data = decode(a.text, a.get("type"))
+            n = int(a.get("NumberOfComponents", "1"))
+            # Data are written per vertex of each patch (cell data repeated):
+            # the mean over the cell's vertices, of the magnitude for vectors.
+            mean, start = [], 0
+            for end in offs:
+                ids = conn[start:end]
+                if n == 1:
+                    mean.append(sum(data[i] for i in ids) / len(ids))
+                else:
+                    mean.append(sum(sum(data[n * i + c] ** 2
+                                        for c in range(n)) ** 0.5
+                                    for i in ids) / len(ids))
+                start = end
+            values[a.get("Name") if n == 1 else "|%s|" % a.get("Name")] = mean
     return polys, values
 
 
@@ -86,7 +100,9 @@ def main():
     ap.add_argument("directory")
     ap.add_argument("--times", default="")
     ap.add_argument("--out", default="")
+    ap.add_argument("--fields", default="phi_s,p_s")
     args = ap.parse_args()
+    fields = args.fields.split(",")
     pvd = os.path.join(args.directory, "solution.pvd")
     if not os.path.exists(pvd):
         sys.exit("plot_fields: no solution.pvd in %s (was the run's Output/Format vtu?)" % args.directory)
@@ -100,8 +116,13 @@ def main():
     prefix = args.out or os.path.join(args.directory, "snapshot")
     for time, pvtu in chosen:
         polys, values = read_output(args.directory, pvtu)
-        fig, axes = plt.subplots(1, 2, figsize=(10, 4.5))
-        for ax, name, cmap in ((axes[0], "phi_s", "viridis"), (axes[1], "p_s", "magma")):
+        fig, axes = plt.subplots(1, len(fields),
+                                 figsize=(5 * len(fields), 4.5), squeeze=False)
+        for ax, name, cmap in zip(axes[0], fields,
+                                  ("viridis", "magma", "cividis", "plasma")):
+            if name not in values:
+                sys.exit("plot_fields: no field %s in %s (there are %s)"
+                         % (name, pvtu, ", ".join(sorted(values))))
             pc = PolyCollection(polys, array=values[name], cmap=cmap, edgecolors="none")
             ax.add_collection(pc)
             ax.autoscale_view()

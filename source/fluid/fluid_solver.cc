@@ -13,10 +13,12 @@
 #include <deal.II/lac/trilinos_precondition.h>
 #include <deal.II/numerics/vector_tools.h>
 
+#include <sable/core/statistics.h>
 #include <sable/fluid/fluid_solver.h>
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <set>
 
 namespace Sable
@@ -438,6 +440,14 @@ namespace Sable
     constraints.clear();
     constraints.reinit(relevant_dofs);
     DoFTools::make_hanging_node_constraints(dof_handler, constraints);
+    // The Schur complement approximation: the pressure's hanging nodes and
+    // periodicity (without it the preconditioner sees a pressure that may
+    // jump across the periodic faces: 100-500 FGMRES iterations instead of
+    // a few), p = 0 on the outlets (Cahouet-Chabard), or one DoF pinned in
+    // a closed domain.
+    schur_constraints.clear();
+    schur_constraints.reinit(relevant_dofs);
+    DoFTools::make_hanging_node_constraints(dof_handler, schur_constraints);
     // Periodic pairs: the geometry made them on the triangulation; the
     // DoFs follow the same face map.
     {
@@ -471,7 +481,11 @@ namespace Sable
             pairs.push_back(p);
         }
       if (!pairs.empty())
-        DoFTools::make_periodicity_constraints<dim, dim>(pairs, constraints);
+        {
+          DoFTools::make_periodicity_constraints<dim, dim>(pairs, constraints);
+          DoFTools::make_periodicity_constraints<dim, dim>(pairs,
+                                                           schur_constraints);
+        }
     }
 
     // Walls under a wall law only keep v.n = 0; their shear is a traction.
@@ -522,11 +536,6 @@ namespace Sable
                                                       no_normal_flux,
                                                       constraints);
 
-    // The Schur complement approximation: the pressure's hanging nodes, p = 0
-    // on the outlets (Cahouet-Chabard), or one DoF pinned in a closed domain.
-    schur_constraints.clear();
-    schur_constraints.reinit(relevant_dofs);
-    DoFTools::make_hanging_node_constraints(dof_handler, schur_constraints);
     for (const unsigned int id : outlet_ids)
       VectorTools::interpolate_boundary_values(dof_handler,
                                                id,
@@ -536,14 +545,23 @@ namespace Sable
                                                fe.component_mask(pressure));
     if (pinned_pressure)
       {
-        // The first pressure DoF: partition independent (tree order).
-        const types::global_dof_index first = owned_partitioning[0].size();
-        // Only in the preconditioner's Laplacian: pinned in the system itself,
-        // the pressure would get a near-null mode (1 except at the pin) and
+        // The first pressure DoF that no hanging node or periodic face
+        // constrains: partition independent (tree order). Only in the
+        // preconditioner's Laplacian: pinned in the system itself, the
+        // pressure would get a near-null mode (1 except at the pin) and
         // FGMRES iterations growing like 1/h. The system stays singular and
         // consistent instead, with the mean removed.
-        if (relevant_dofs.is_element(first) &&
-            !schur_constraints.is_constrained(first))
+        const types::global_dof_index n_u = owned_partitioning[0].size();
+        types::global_dof_index first = std::numeric_limits<
+          types::global_dof_index>::max();
+        for (const auto i : owned_partitioning[1])
+          if (!schur_constraints.is_constrained(n_u + i))
+            {
+              first = n_u + i;
+              break;
+            }
+        first = Utilities::MPI::min(first, tria->get_communicator());
+        if (relevant_dofs.is_element(first))
           schur_constraints.add_line(first);
       }
     constraints.close();
@@ -879,7 +897,7 @@ namespace Sable
             result.converged = false;
             result.note = "FGMRES reached " + std::to_string(max_iterations) +
                           " iterations at relative residual " +
-                          std::to_string(residual);
+                          six_digits(residual);
             return result;
           }
         if (dt > 0)
