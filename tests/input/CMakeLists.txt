@@ -40,3 +40,9 @@ sable_bad_input(fluid_without_density "Fluid/Enabled = true needs Material/Fluid
   ${_fluid} --set "Material/Fluid density=0")
 sable_bad_input(fluid_unknown_drag "Drag model/Model name.*does not match"
   ${_fluid} --set "Drag model/Model name=stokes")
+sable_bad_input(fluid_driving_gradient "Fluid/Driving pressure gradient must have 2 components"
+  ${_fluid} --set "Fluid/Driving pressure gradient=-8")
+sable_bad_input(turbulence_unknown_model "Turbulence/Model name.*does not match"
+  ${_fluid} --set "Turbulence/Model name=k-omega")
+sable_bad_input(turbulence_wall_distance "Wall distance.*does not match"
+  ${_fluid} --set "Turbulence/Model name=k-epsilon" --set "Turbulence/K-epsilon/Wall distance=0")
