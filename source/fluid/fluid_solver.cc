@@ -69,12 +69,14 @@ namespace Sable
                           const TrilinosWrappers::PreconditionAMG   &amg_u,
                           const TrilinosWrappers::PreconditionAMG   *amg_p,
                           const TrilinosWrappers::MPI::Vector       &inv_mass,
-                          const TrilinosWrappers::MPI::Vector       *mass)
+                          const TrilinosWrappers::MPI::Vector       *mass,
+                          const TrilinosWrappers::SparseMatrix      *fp)
         : matrix(matrix)
         , amg_u(amg_u)
         , amg_p(amg_p)
         , inv_mass(inv_mass)
         , mass(mass)
+        , fp(fp)
         , tmp_u(matrix.block(0, 0).locally_owned_range_indices(),
                 inv_mass.get_mpi_communicator())
         , tmp_p(inv_mass)
@@ -84,12 +86,23 @@ namespace Sable
       vmult(TrilinosWrappers::MPI::BlockVector       &dst,
             const TrilinosWrappers::MPI::BlockVector &src) const
       {
-        dst.block(1) = src.block(1);
-        dst.block(1).scale(inv_mass);
-        if (amg_p)
+        if (fp)
           {
+            // PCD: S^-1 ~ M^-1 F_p L^-1.
             amg_p->vmult(tmp_p, src.block(1));
-            dst.block(1) += tmp_p;
+            fp->vmult(dst.block(1), tmp_p);
+            dst.block(1).scale(inv_mass);
+          }
+        else
+          {
+            // Cahouet-Chabard: S^-1 ~ M_w^-1 + L_c^-1.
+            dst.block(1) = src.block(1);
+            dst.block(1).scale(inv_mass);
+            if (amg_p)
+              {
+                amg_p->vmult(tmp_p, src.block(1));
+                dst.block(1) += tmp_p;
+              }
           }
         dst.block(1) *= -1.;
         // A closed domain: keep the pressure correction mean-free.
@@ -97,7 +110,26 @@ namespace Sable
           dst.block(1).add(-(*mass * dst.block(1)) / total_mass);
         matrix.block(0, 1).vmult(tmp_u, dst.block(1));
         tmp_u.sadd(-1., 1., src.block(0));
-        amg_u.vmult(dst.block(0), tmp_u);
+        if (inner_tolerance > 0)
+          {
+            // The expensive variant: A solved to a relative tolerance by
+            // GMRES with the AMG (FGMRES allows a preconditioner that
+            // changes from one application to the next).
+            SolverControl control(200, inner_tolerance * tmp_u.l2_norm());
+            SolverGMRES<TrilinosWrappers::MPI::Vector> gmres(control);
+            dst.block(0) = 0;
+            try
+              {
+                gmres.solve(matrix.block(0, 0), dst.block(0), tmp_u, amg_u);
+              }
+            catch (const SolverControl::NoConvergence &)
+              {
+                // An inexact inner solve is still a preconditioner.
+              }
+            inner_iterations += control.last_step();
+          }
+        else
+          amg_u.vmult(dst.block(0), tmp_u);
       }
 
     private:
@@ -106,11 +138,17 @@ namespace Sable
       const TrilinosWrappers::PreconditionAMG   *amg_p;
       const TrilinosWrappers::MPI::Vector       &inv_mass;
       const TrilinosWrappers::MPI::Vector       *mass;
+      const TrilinosWrappers::SparseMatrix      *fp;
       mutable TrilinosWrappers::MPI::Vector      tmp_u, tmp_p;
 
     public:
       /** The sum of the entries of *mass. */
       double total_mass = 1;
+      /** If positive, solve A to this relative tolerance instead of one
+       * AMG V-cycle. */
+      double inner_tolerance = 0;
+      /** The inner GMRES iterations so far. */
+      mutable unsigned int inner_iterations = 0;
     };
 
     std::string
@@ -176,6 +214,28 @@ namespace Sable
                         "fluid feels -phi G and the grains -phi_s G, as of "
                         "any pressure gradient; with periodic boundaries it "
                         "drives a channel or duct flow.");
+      prm.declare_entry(
+        "Schur complement approximation",
+        "cahouet-chabard",
+        Patterns::Selection("cahouet-chabard|pcd"),
+        "The preconditioner's approximation of the pressure Schur "
+        "complement. cahouet-chabard: M_w^-1 + L_c^-1, with the time "
+        "derivative and the (cell-wise varying) drag inside the Laplacian's "
+        "weight: best where they or the viscosity dominate (settling, beds, "
+        "charging), blind to advection. pcd: pressure convection-diffusion "
+        "M^-1 F_p L^-1 (Elman, Silvester and Wathen), which follows the "
+        "advection: for flows at cell Peclet numbers above ~1 (channel "
+        "flow: 20-30 iterations where Cahouet-Chabard takes 150-450), about "
+        "twice the iterations of Cahouet-Chabard in drag-dominated "
+        "suspensions (doc/theory.md).");
+      prm.declare_entry(
+        "Cheap iterations",
+        "30",
+        Patterns::Integer(0),
+        "FGMRES iterations with one AMG V-cycle for the velocity block "
+        "before the solver switches to solving that block to 1e-2 by an "
+        "inner GMRES (for advection-dominated flows). 0: always the inner "
+        "solve.");
       prm.declare_entry("Linear solver tolerance",
                         "1e-8",
                         Patterns::Double(1e-14, 1e-1),
@@ -217,6 +277,8 @@ namespace Sable
         driving_gradient[d] = Utilities::string_to_double(g[d]);
     }
     tolerance        = prm.get_double("Linear solver tolerance");
+    pcd = prm.get("Schur complement approximation") == "pcd";
+    cheap_iterations = prm.get_integer("Cheap iterations");
     max_iterations   = prm.get_integer("Maximum linear iterations");
     prm.leave_subsection();
     if (!enable)
@@ -277,7 +339,7 @@ namespace Sable
     return "inlets " + list(inlet_ids) + ", outlets " + list(outlet_ids) +
            ", slip " + list(slip_ids) +
            (wall_law ? ", walls by the wall function (delta = " +
-                         Utilities::to_string(wall_law->distance) + " m)" :
+                         six_digits(wall_law->distance) + " m)" :
                        ", no-slip walls") +
            (driving_gradient.norm() > 0 ? ", driven by a mean pressure "
                                           "gradient" :
@@ -357,6 +419,8 @@ namespace Sable
                                                  comm,
                                                  relevant_dofs);
       preconditioner_matrix.reinit(owned_partitioning, dsp, comm);
+      if (pcd)
+        pcd_matrix.reinit(owned_partitioning, dsp, comm);
     }
     rhs.reinit(owned_partitioning, comm);
     lumped_mass.reinit(owned_partitioning, comm);
@@ -576,6 +640,8 @@ namespace Sable
   {
     matrix                = 0;
     preconditioner_matrix = 0;
+    if (pcd)
+      pcd_matrix = 0;
     rhs                   = 0;
     lumped_mass           = 0;
 
@@ -594,7 +660,7 @@ namespace Sable
 
     const unsigned int                   n  = fe.n_dofs_per_cell();
     const unsigned int                   nq = quadrature.size();
-    FullMatrix<double>                   local(n, n), local_pre(n, n);
+    FullMatrix<double> local(n, n), local_pre(n, n), local_fp(n, n);
     Vector<double>                       local_rhs(n), local_mass(n);
     std::vector<types::global_dof_index> dofs(n);
 
@@ -618,6 +684,7 @@ namespace Sable
         fv.reinit(cell);
         local      = 0;
         local_pre  = 0;
+        local_fp   = 0;
         local_rhs  = 0;
         local_mass = 0;
         fv[velocity].get_function_values(old_solution, u_old);
@@ -646,11 +713,15 @@ namespace Sable
               }
             const double JxW      = fv.JxW(q);
             const double reaction = rho * por * inv_dt + beta;
-            // The Schur complement of a reaction-dominated A is
-            // div(phi^2 / reaction grad); of a viscous one, phi / mu M.
-            const double c_lap  = reaction > 0 ? por * por / reaction : 0.;
+            // Cahouet-Chabard: the Schur complement of a reaction-dominated
+            // A is div(phi^2 / reaction grad); of a viscous one, phi / mu M.
+            // PCD: A commutes with phi grad when its coefficients are
+            // constant, so S ~ L_{phi^2} F_p^-1 with F_p the velocity
+            // operator (reaction, phi mu, phi rho v.grad) on the pressures.
+            const double c_lap =
+              pcd ? por * por : (reaction > 0 ? por * por / reaction : 0.);
             laplace_local       = laplace_local || c_lap > 0;
-            const double c_mass = por / mu_eff;
+            const double c_mass = pcd ? 1. : por / mu_eff;
             for (unsigned int k = 0; k < n; ++k)
               {
                 phi_u[k]  = fv[velocity].value(k, q);
@@ -674,6 +745,12 @@ namespace Sable
                        por * (phi_u[j] * grad_p[i])) *
                       JxW;
                     local_pre(i, j) += c_lap * (grad_p[i] * grad_p[j]) * JxW;
+                    if (pcd)
+                      local_fp(i, j) +=
+                        (reaction * phi_p[i] * phi_p[j] +
+                         por * mu_eff * (grad_p[i] * grad_p[j]) +
+                         rho * por * (u_adv[q] * grad_p[j]) * phi_p[i]) *
+                        JxW;
                   }
                 local_rhs(i) +=
                   ((rho * por * inv_dt * u_old[q] + beta * vs + f -
@@ -747,6 +824,10 @@ namespace Sable
         schur_constraints.distribute_local_to_global(local_pre,
                                                      dofs,
                                                      preconditioner_matrix);
+        if (pcd)
+          schur_constraints.distribute_local_to_global(local_fp,
+                                                       dofs,
+                                                       pcd_matrix);
         // With the system's constraints: the pin of the Laplacian must not
         // take a pressure DoF out of the preconditioner's range.
         constraints.distribute_local_to_global(local_mass, dofs, lumped_mass);
@@ -755,6 +836,8 @@ namespace Sable
       Utilities::MPI::logical_or(laplace_local, tria->get_communicator());
     matrix.compress(VectorOperation::add);
     preconditioner_matrix.compress(VectorOperation::add);
+    if (pcd)
+      pcd_matrix.compress(VectorOperation::add);
     rhs.compress(VectorOperation::add);
     lumped_mass.compress(VectorOperation::add);
   }
@@ -800,7 +883,8 @@ namespace Sable
                                        use_laplace ? &amg_p : nullptr,
                                        inv_mass,
                                        pinned_pressure ? &lumped_mass.block(1) :
-                                                         nullptr);
+                                                         nullptr,
+                                       pcd ? &pcd_matrix.block(1, 1) : nullptr);
     if (pinned_pressure)
       {
         // The system is singular (constant pressures) and must be
@@ -821,23 +905,47 @@ namespace Sable
     x = solution;
     constraints.set_zero(x);
     const double  norm = rhs.l2_norm();
-    SolverControl control(max_iterations, std::max(tolerance * norm, 1e-300));
-    SolverFGMRES<TrilinosWrappers::MPI::BlockVector> solver(
-      control,
-      SolverFGMRES<TrilinosWrappers::MPI::BlockVector>::AdditionalData(100));
-    converged = true;
-    try
-      {
-        if (norm > 0)
-          solver.solve(matrix, x, rhs, preconditioner);
-        else
-          x = 0;
-      }
-    catch (const SolverControl::NoConvergence &)
-      {
-        converged = false;
-      }
-    residual = norm > 0 ? control.last_value() / norm : 0.;
+    // Two stages (as ASPECT does): a cheap preconditioner with one AMG
+    // V-cycle for A, enough where viscosity, drag or the time derivative
+    // dominate; if it has not converged after `Cheap iterations`, go on from
+    // where it stopped with A solved to 1e-2 by an inner GMRES, which
+    // advection-dominated flows need (one V-cycle of smoothed aggregation
+    // is a poor inverse of a convection operator).
+    converged               = true;
+    unsigned int iterations = 0;
+    double       last       = 0;
+    if (norm > 0)
+      for (const unsigned int stage : {0u, 1u})
+        {
+          const unsigned int limit =
+            stage == 0 ? std::min(cheap_iterations, max_iterations) :
+                         max_iterations - iterations;
+          if (limit == 0)
+            continue;
+          SolverControl control(limit, std::max(tolerance * norm, 1e-300));
+          SolverFGMRES<TrilinosWrappers::MPI::BlockVector> solver(
+            control,
+            SolverFGMRES<TrilinosWrappers::MPI::BlockVector>::AdditionalData(
+              100));
+          preconditioner.inner_tolerance = stage == 0 ? 0. : 1e-2;
+          converged                      = true;
+          try
+            {
+              solver.solve(matrix, x, rhs, preconditioner);
+            }
+          catch (const SolverControl::NoConvergence &)
+            {
+              converged = false;
+            }
+          iterations += control.last_step();
+          last = control.last_value();
+          if (converged)
+            break;
+        }
+    else
+      x = 0;
+    inner_iterations = preconditioner.inner_iterations;
+    residual         = norm > 0 ? last / norm : 0.;
     constraints.distribute(x);
 
     // A closed domain fixes p only up to a constant: report mean p = 0.
@@ -865,8 +973,7 @@ namespace Sable
         x.block(1).add(-integral / volume);
       }
     solution = x;
-    // Without a solve (a zero right-hand side) SolverControl has no step.
-    return norm > 0 ? control.last_step() : 0;
+    return iterations;
   }
 
   template <int dim>
@@ -890,6 +997,7 @@ namespace Sable
         bool       converged = true;
         const auto its       = solve_linear(residual, converged);
         result.linear_iterations += its;
+        result.inner_iterations += inner_iterations;
         result.residual = std::max(result.residual, residual);
         ++result.picard_iterations;
         if (!converged)

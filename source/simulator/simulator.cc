@@ -575,6 +575,8 @@ namespace Sable
         stats.add("time_fluid", state.step ? step_times.fluid : 0.);
         stats.add("fluid_iterations",
                   state.step ? fluid_result.linear_iterations : 0);
+        stats.add("fluid_inner_iterations",
+                  state.step ? fluid_result.inner_iterations : 0);
         stats.add("fluid_residual", state.step ? fluid_result.residual : 0.);
         const double speed = fluid.max_speed();
         stats.add("fluid_max_speed", speed);

@@ -6,6 +6,7 @@
 #include <deal.II/lac/trilinos_sparsity_pattern.h>
 #include <deal.II/lac/trilinos_vector.h>
 
+#include <sable/core/statistics.h>
 #include <sable/turbulence/turbulence_model.h>
 
 #include <algorithm>
@@ -143,14 +144,14 @@ namespace Sable
     std::string
     describe() const override
     {
-      return "standard k-epsilon (C_mu " + Utilities::to_string(c_mu) +
-             ", C1 " + Utilities::to_string(c1) + ", C2 " +
-             Utilities::to_string(c2) + ", sigma_k " +
-             Utilities::to_string(sigma_k) + ", sigma_eps " +
-             Utilities::to_string(sigma_e) + "), wall function kappa " +
-             Utilities::to_string(law.kappa) + ", B " +
-             Utilities::to_string(law.intercept) + ", delta " +
-             Utilities::to_string(law.distance) + " m";
+      return "standard k-epsilon (C_mu " + six_digits(c_mu) +
+             ", C1 " + six_digits(c1) + ", C2 " +
+             six_digits(c2) + ", sigma_k " +
+             six_digits(sigma_k) + ", sigma_eps " +
+             six_digits(sigma_e) + "), wall function kappa " +
+             six_digits(law.kappa) + ", B " +
+             six_digits(law.intercept) + ", delta " +
+             six_digits(law.distance) + " m";
     }
 
     const WallLaw *
@@ -404,7 +405,7 @@ namespace Sable
         result.note      = std::string("the ") + what +
                       " solve reached 200 GMRES iterations at relative "
                       "residual " +
-                      Utilities::to_string(control.last_value() / norm);
+                      six_digits(control.last_value() / norm);
       }
     for (unsigned int c = 0; c < geometry.cells.size(); ++c)
       if (geometry.cells[c].owned)

@@ -18,7 +18,7 @@ add_test(NAME fluid.packed_bed_flow
           --prm ${CMAKE_SOURCE_DIR}/prm/fluidised_bed/fluidised_bed.prm
           --runs ${CMAKE_CURRENT_BINARY_DIR}/packed-bed-flow-runs)
 # Turbulent channel flow with k-epsilon: force balance, friction factor
-# (Dean), log law, positivity and convergence over 8-64 cells across.
+# (Dean), log law, positivity and convergence over 8-128 cells across.
 add_test(NAME fluid.channel_k_epsilon
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/channel.py
           --sable $<TARGET_FILE:sable-bin>

@@ -69,7 +69,7 @@ def main():
     p.add_argument("--prm", required=True)
     p.add_argument("--runs", required=True)
     p.add_argument("--np", type=int, default=1)
-    p.add_argument("--cells", default="8,16,32,64")
+    p.add_argument("--cells", default="8,16,32,64,128")
     p.add_argument("--gradient", type=float, default=8.0)
     p.add_argument("--half-height", type=float, default=0.05)
     p.add_argument("--delta", type=float, default=2e-3)

@@ -75,6 +75,8 @@ namespace Sable
   struct FluidResult
   {
     unsigned int linear_iterations = 0;
+    /** Inner GMRES iterations on the velocity block (expensive stage). */
+    unsigned int inner_iterations = 0;
     unsigned int picard_iterations = 0;
     double       residual          = 0;
     bool         converged         = true;
@@ -284,6 +286,13 @@ namespace Sable
      * -phi (grad p + G). */
     dealii::Tensor<1, dim> driving_gradient;
     const WallLaw         *wall_law = nullptr;
+    /** Whether the Schur complement approximation is pressure
+     * convection-diffusion (else Cahouet-Chabard). */
+    bool pcd = false;
+    /** FGMRES iterations with the cheap preconditioner. */
+    unsigned int cheap_iterations = 30;
+    /** Inner GMRES iterations of the last solve (expensive stage). */
+    unsigned int inner_iterations = 0;
     double                    tolerance        = 1e-8;
     unsigned int              max_iterations   = 500;
     unsigned int              max_picard       = 30;
@@ -303,7 +312,10 @@ namespace Sable
     dealii::IndexSet                  relevant_dofs;
     dealii::AffineConstraints<double> constraints, schur_constraints;
 
-    dealii::TrilinosWrappers::BlockSparseMatrix matrix, preconditioner_matrix;
+    /** The system; the preconditioner's pressure Laplacian; with PCD its
+     * pressure convection-diffusion operator F_p (pressure block only). */
+    dealii::TrilinosWrappers::BlockSparseMatrix matrix, preconditioner_matrix,
+      pcd_matrix;
     dealii::TrilinosWrappers::MPI::BlockVector  rhs, lumped_mass;
     /** The solution with ghosts (v^n before a step, v^{n+1} after). */
     dealii::TrilinosWrappers::MPI::BlockVector solution;
