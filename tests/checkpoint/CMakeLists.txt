@@ -16,6 +16,8 @@ sable_script_test(restart_kill_in_write.mpirun=1 restart.sh ${_collapse} 1 kill-
 sable_script_test(restart_kill_in_write.mpirun=2 restart.sh ${_collapse} 2 kill-in-write)
 sable_script_test(fluid_restart_kill_in_write.mpirun=1 restart.sh ${_dir}/fluid_restart.prm 1 kill-in-write 1e-8)
 sable_script_test(fluid_restart_kill_in_write.mpirun=2 restart.sh ${_dir}/fluid_restart.prm 2 kill-in-write 1e-8)
+sable_script_test(turbulent_restart_kill_in_write.mpirun=1 restart.sh ${_dir}/turbulent_restart.prm 1 kill-in-write)
+sable_script_test(turbulent_restart_kill_in_write.mpirun=2 restart.sh ${_dir}/turbulent_restart.prm 2 kill-in-write)
 sable_script_test(restart_kill_anytime restart.sh ${_collapse} 1 kill-anytime)
 sable_script_test(restart_other_ranks restart.sh ${_collapse} 2 other-ranks)
 sable_script_test(restart_wall_time restart.sh ${_collapse} 1 wall-time)
