@@ -265,19 +265,18 @@ namespace Sable
     slip_ids = parse_ids(prm.get("Slip boundaries"), "Fluid/Slip boundaries");
     inlet_expression = prm.get("Inlet velocity");
     {
-      const auto g = Utilities::split_string_list(
-        prm.get("Driving pressure gradient"));
+      const auto g =
+        Utilities::split_string_list(prm.get("Driving pressure gradient"));
       AssertThrow(g.empty() || g.size() == dim,
                   ExcMessage("Fluid/Driving pressure gradient must have " +
-                             std::to_string(dim) +
-                             " components (it is <" +
+                             std::to_string(dim) + " components (it is <" +
                              prm.get("Driving pressure gradient") + ">)."));
       driving_gradient = Tensor<1, dim>();
       for (unsigned int d = 0; d < g.size(); ++d)
         driving_gradient[d] = Utilities::string_to_double(g[d]);
     }
     tolerance        = prm.get_double("Linear solver tolerance");
-    pcd = prm.get("Schur complement approximation") == "pcd";
+    pcd              = prm.get("Schur complement approximation") == "pcd";
     cheap_iterations = prm.get_integer("Cheap iterations");
     max_iterations   = prm.get_integer("Maximum linear iterations");
     prm.leave_subsection();
@@ -559,8 +558,7 @@ namespace Sable
       if (!periodic.count(id))
         {
           const FluidBoundary kind = boundary_kind(id);
-          if (kind == FluidBoundary::wall && wall_law &&
-              !ver.boundary_velocity)
+          if (kind == FluidBoundary::wall && wall_law && !ver.boundary_velocity)
             no_normal_flux.insert(id);
           else if (kind == FluidBoundary::inlet || kind == FluidBoundary::wall)
             dirichlet.insert(id);
@@ -616,8 +614,8 @@ namespace Sable
         // FGMRES iterations growing like 1/h. The system stays singular and
         // consistent instead, with the mean removed.
         const types::global_dof_index n_u = owned_partitioning[0].size();
-        types::global_dof_index first = std::numeric_limits<
-          types::global_dof_index>::max();
+        types::global_dof_index       first =
+          std::numeric_limits<types::global_dof_index>::max();
         for (const auto i : owned_partitioning[1])
           if (!schur_constraints.is_constrained(n_u + i))
             {
@@ -642,8 +640,8 @@ namespace Sable
     preconditioner_matrix = 0;
     if (pcd)
       pcd_matrix = 0;
-    rhs                   = 0;
-    lumped_mass           = 0;
+    rhs         = 0;
+    lumped_mass = 0;
 
     const QGauss<dim>                quadrature(fe.degree + 2);
     const QGauss<dim - 1>            face_quadrature(fe.degree + 2);
@@ -658,10 +656,10 @@ namespace Sable
     const FEValuesExtractors::Vector velocity(0);
     const FEValuesExtractors::Scalar pressure(dim);
 
-    const unsigned int                   n  = fe.n_dofs_per_cell();
-    const unsigned int                   nq = quadrature.size();
+    const unsigned int n  = fe.n_dofs_per_cell();
+    const unsigned int nq = quadrature.size();
     FullMatrix<double> local(n, n), local_pre(n, n), local_fp(n, n);
-    Vector<double>                       local_rhs(n), local_mass(n);
+    Vector<double>     local_rhs(n), local_mass(n);
     std::vector<types::global_dof_index> dofs(n);
 
     std::vector<Tensor<1, dim>>          phi_u(n);
@@ -671,7 +669,7 @@ namespace Sable
     std::vector<Tensor<1, dim>>          grad_p(n);
     std::vector<Tensor<1, dim>>          u_old(nq), u_adv(nq),
       u_face(face_quadrature.size());
-    Vector<double>                       force(dim);
+    Vector<double> force(dim);
 
     const double rho           = density;
     const double mu            = viscosity;
@@ -689,9 +687,9 @@ namespace Sable
         local_mass = 0;
         fv[velocity].get_function_values(old_solution, u_old);
         fv[velocity].get_function_values(solution, u_adv);
-        const unsigned int   a    = cell->active_cell_index();
-        const double         beta = has_ver ? 0. : data.drag[a];
-        const double         mu_eff =
+        const unsigned int a    = cell->active_cell_index();
+        const double       beta = has_ver ? 0. : data.drag[a];
+        const double       mu_eff =
           mu + (has_ver ? 0. : rho * data.eddy_viscosity[a]);
         const Tensor<1, dim> vs =
           has_ver ? Tensor<1, dim>() : data.grain_velocity[a];
@@ -752,12 +750,11 @@ namespace Sable
                          rho * por * (u_adv[q] * grad_p[j]) * phi_p[i]) *
                         JxW;
                   }
-                local_rhs(i) +=
-                  ((rho * por * inv_dt * u_old[q] + beta * vs + f -
-                    por * driving_gradient) *
-                     phi_u[i] -
-                   s * phi_p[i]) *
-                  JxW;
+                local_rhs(i) += ((rho * por * inv_dt * u_old[q] + beta * vs +
+                                  f - por * driving_gradient) *
+                                   phi_u[i] -
+                                 s * phi_p[i]) *
+                                JxW;
                 local_mass(i) += c_mass * phi_p[i] * JxW;
               }
           }
@@ -771,10 +768,10 @@ namespace Sable
           {
             if (!cell->at_boundary(f) || cell->has_periodic_neighbor(f))
               continue;
-            const types::boundary_id id   = cell->face(f)->boundary_id();
-            const FluidBoundary      kind = boundary_kind(id);
-            const bool outlet = kind == FluidBoundary::outlet;
-            const bool sheared =
+            const types::boundary_id id     = cell->face(f)->boundary_id();
+            const FluidBoundary      kind   = boundary_kind(id);
+            const bool               outlet = kind == FluidBoundary::outlet;
+            const bool               sheared =
               kind == FluidBoundary::wall && wall_law && !ver.boundary_velocity;
             ffv.reinit(cell, f);
             if (sheared)
@@ -904,7 +901,7 @@ namespace Sable
     TrilinosWrappers::MPI::BlockVector x(owned_partitioning, comm);
     x = solution;
     constraints.set_zero(x);
-    const double  norm = rhs.l2_norm();
+    const double norm = rhs.l2_norm();
     // Two stages (as ASPECT does): a cheap preconditioner with one AMG
     // V-cycle for A, enough where viscosity, drag or the time derivative
     // dominate; if it has not converged after `Cheap iterations`, go on from
@@ -1080,12 +1077,12 @@ namespace Sable
     const unsigned int n = tria->n_active_cells();
     input.cell_velocity.assign(n, Tensor<1, dim>());
     input.strain_rate_squared.assign(n, 0.);
-    const QGauss<dim>                quadrature(fe.degree + 1);
-    FEValues<dim>                    fv(fe,
+    const QGauss<dim>                    quadrature(fe.degree + 1);
+    FEValues<dim>                        fv(fe,
                      quadrature,
                      update_values | update_gradients | update_JxW_values);
-    const FEValuesExtractors::Vector v(0);
-    std::vector<Tensor<1, dim>>      vq(quadrature.size());
+    const FEValuesExtractors::Vector     v(0);
+    std::vector<Tensor<1, dim>>          vq(quadrature.size());
     std::vector<SymmetricTensor<2, dim>> sq(quadrature.size());
     for (const auto &cell : dof_handler.active_cell_iterators())
       {
@@ -1110,15 +1107,15 @@ namespace Sable
     input.face_velocity.assign(nb, Tensor<1, dim>());
     input.wall_velocity.assign(nb, Tensor<1, dim>());
     input.face_kind.assign(nb, FluidBoundary::wall);
-    const QGauss<dim - 1> face_quadrature(fe.degree + 1);
-    FEFaceValues<dim>     ffv(fe,
+    const QGauss<dim - 1>       face_quadrature(fe.degree + 1);
+    FEFaceValues<dim>           ffv(fe,
                           face_quadrature,
                           update_values | update_quadrature_points |
                             update_JxW_values);
     std::vector<Tensor<1, dim>> fq(face_quadrature.size());
     for (unsigned int b = 0; b < nb; ++b)
       {
-        const auto &face = geometry.boundary_faces[b];
+        const auto &face   = geometry.boundary_faces[b];
         input.face_kind[b] = boundary_kind(face.id);
         const typename DoFHandler<dim>::active_cell_iterator cell(
           tria,

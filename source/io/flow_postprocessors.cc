@@ -8,8 +8,8 @@
 #include <algorithm>
 #include <cmath>
 #include <fstream>
-#include <limits>
 #include <iomanip>
+#include <limits>
 #include <sstream>
 
 namespace Sable
@@ -551,11 +551,13 @@ namespace Sable
         if (c.owned)
           {
             volume += c.volume;
-            flux += c.volume *
-                    (*ctx.fluid_velocity)[c.iterator->active_cell_index()][flow];
+            flux +=
+              c.volume *
+              (*ctx.fluid_velocity)[c.iterator->active_cell_index()][flow];
           }
       const MPI_Comm comm = ctx.geometry.communicator;
-      bulk = Utilities::MPI::sum(flux, comm) / Utilities::MPI::sum(volume, comm);
+      bulk =
+        Utilities::MPI::sum(flux, comm) / Utilities::MPI::sum(volume, comm);
       statistics.add("fluid_bulk_velocity", bulk);
     }
 
@@ -580,12 +582,12 @@ namespace Sable
         if (c.owned)
           {
             const unsigned int a = c.iterator->active_cell_index();
-            const unsigned int i = std::min<unsigned int>(
-              bins - 1,
-              static_cast<unsigned int>((c.centroid[normal] - lo) /
-                                        (hi - lo) * bins));
-            const unsigned int local =
-              &c - &cells[0];
+            const unsigned int i =
+              std::min<unsigned int>(bins - 1,
+                                     static_cast<unsigned int>(
+                                       (c.centroid[normal] - lo) / (hi - lo) *
+                                       bins));
+            const unsigned int local = &c - &cells[0];
             sums[5 * i] += c.volume;
             sums[5 * i + 1] += c.volume * (*ctx.fluid_velocity)[a][flow];
             sums[5 * i + 2] += c.volume * ctx.state.turbulent_energy[local];
@@ -626,7 +628,7 @@ namespace Sable
 
   private:
     unsigned int normal = 1, flow = 0, bins = 16;
-    double       bulk   = 0;
+    double       bulk = 0;
   };
 } // namespace Sable
 

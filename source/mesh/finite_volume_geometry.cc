@@ -216,10 +216,10 @@ namespace Sable
                 BoundaryFace b;
                 b.a       = k;
                 b.face_no = f;
-                b.id     = cell->face(f)->boundary_id();
-                b.kind   = bc.kind(b.id);
-                b.center = cell->face(f)->center();
-                b.normal = face_normal<dim>(cell->face(f), cells[k].centroid);
+                b.id      = cell->face(f)->boundary_id();
+                b.kind    = bc.kind(b.id);
+                b.center  = cell->face(f)->center();
+                b.normal  = face_normal<dim>(cell->face(f), cells[k].centroid);
                 const Tensor<1, dim> d = b.center - cells[k].centroid;
                 b.distance             = d.norm();
                 b.direction            = d / b.distance;

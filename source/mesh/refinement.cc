@@ -395,8 +395,8 @@ namespace Sable
           state.phi[i]     = phi;
           for (unsigned int d = 0; d < dim; ++d)
             state.velocity[i][d] = phi > 0 ? out[1 + d][a] / phi : 0.;
-          state.pressure[i]   = out[dim + 1][a];
-          state.solid_rate[i] = out[dim + 2][a];
+          state.pressure[i]         = out[dim + 1][a];
+          state.solid_rate[i]       = out[dim + 2][a];
           state.turbulent_energy[i] = out[dim + 3][a];
           state.dissipation[i]      = out[dim + 4][a];
           volume_after += phi * geometry.cells[i].volume;

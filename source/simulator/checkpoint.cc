@@ -250,8 +250,8 @@ namespace Sable
             state.phi[i]         = fields[0][a];
             for (unsigned int d = 0; d < dim; ++d)
               state.velocity[i][d] = fields[1 + d][a];
-            state.pressure[i]   = fields[dim + 1][a];
-            state.solid_rate[i] = fields[dim + 2][a];
+            state.pressure[i]         = fields[dim + 1][a];
+            state.solid_rate[i]       = fields[dim + 2][a];
             state.turbulent_energy[i] = fields[dim + 3][a];
             state.dissipation[i]      = fields[dim + 4][a];
           }

@@ -213,9 +213,9 @@ namespace Sable
           turbulence->advance(state.dt, fv, turbulence_input, state);
         if (!turbulence_result.converged)
           throw StepFailure("Turbulence: at step " +
-                            std::to_string(state.step + 1) + " (t = " +
-                            six_digits(state.time) + " s): " +
-                            turbulence_result.note);
+                            std::to_string(state.step + 1) +
+                            " (t = " + six_digits(state.time) +
+                            " s): " + turbulence_result.note);
         exchange.update(state.turbulent_energy);
         exchange.update(state.dissipation);
       }
@@ -237,7 +237,8 @@ namespace Sable
             for (unsigned int c = 0; c < fv.cells.size(); ++c)
               if (fv.cells[c].owned)
                 {
-                  const unsigned int a = fv.cells[c].iterator->active_cell_index();
+                  const unsigned int a =
+                    fv.cells[c].iterator->active_cell_index();
                   k[a]       = state.turbulent_energy[c];
                   epsilon[a] = state.dissipation[c];
                   nu_t[a]    = viscosity[a];

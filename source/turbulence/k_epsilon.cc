@@ -121,37 +121,34 @@ namespace Sable
     void
     parse_parameters(ParameterHandler &prm, const RunParameters &run) override
     {
-      c_mu              = prm.get_double("C mu");
-      c1                = prm.get_double("C1");
-      c2                = prm.get_double("C2");
-      sigma_k           = prm.get_double("Sigma k");
-      sigma_e           = prm.get_double("Sigma epsilon");
-      law.kappa         = prm.get_double("Von Karman constant");
-      law.intercept     = prm.get_double("Log law intercept");
-      law.distance      = prm.get_double("Wall distance");
-      intensity         = prm.get_double("Inlet turbulence intensity");
-      length_scale      = prm.get_double("Inlet length scale");
-      initial_k         = prm.get_double("Initial turbulent kinetic energy");
-      initial_e         = prm.get_double("Initial dissipation rate");
-      max_ratio         = prm.get_double("Maximum viscosity ratio");
-      tolerance         = prm.get_double("Linear solver tolerance");
-      nu                = run.fluid_density > 0 ?
-                            run.fluid_viscosity / run.fluid_density :
-                            run.fluid_viscosity;
-      law.viscosity     = nu;
+      c_mu          = prm.get_double("C mu");
+      c1            = prm.get_double("C1");
+      c2            = prm.get_double("C2");
+      sigma_k       = prm.get_double("Sigma k");
+      sigma_e       = prm.get_double("Sigma epsilon");
+      law.kappa     = prm.get_double("Von Karman constant");
+      law.intercept = prm.get_double("Log law intercept");
+      law.distance  = prm.get_double("Wall distance");
+      intensity     = prm.get_double("Inlet turbulence intensity");
+      length_scale  = prm.get_double("Inlet length scale");
+      initial_k     = prm.get_double("Initial turbulent kinetic energy");
+      initial_e     = prm.get_double("Initial dissipation rate");
+      max_ratio     = prm.get_double("Maximum viscosity ratio");
+      tolerance     = prm.get_double("Linear solver tolerance");
+      nu = run.fluid_density > 0 ? run.fluid_viscosity / run.fluid_density :
+                                   run.fluid_viscosity;
+      law.viscosity = nu;
     }
 
     std::string
     describe() const override
     {
-      return "standard k-epsilon (C_mu " + six_digits(c_mu) +
-             ", C1 " + six_digits(c1) + ", C2 " +
-             six_digits(c2) + ", sigma_k " +
-             six_digits(sigma_k) + ", sigma_eps " +
-             six_digits(sigma_e) + "), wall function kappa " +
-             six_digits(law.kappa) + ", B " +
-             six_digits(law.intercept) + ", delta " +
-             six_digits(law.distance) + " m";
+      return "standard k-epsilon (C_mu " + six_digits(c_mu) + ", C1 " +
+             six_digits(c1) + ", C2 " + six_digits(c2) + ", sigma_k " +
+             six_digits(sigma_k) + ", sigma_eps " + six_digits(sigma_e) +
+             "), wall function kappa " + six_digits(law.kappa) + ", B " +
+             six_digits(law.intercept) + ", delta " + six_digits(law.distance) +
+             " m";
     }
 
     const WallLaw *
@@ -203,7 +200,7 @@ namespace Sable
           TurbulenceResult                &result,
           const char                      *what);
 
-    double c_mu = 0.09, c1 = 1.44, c2 = 1.92, sigma_k = 1., sigma_e = 1.3;
+    double  c_mu = 0.09, c1 = 1.44, c2 = 1.92, sigma_k = 1., sigma_e = 1.3;
     WallLaw law;
     double  intensity = 0.05, length_scale = 0.01;
     double  initial_k = 1e-4, initial_e = 1e-4;
@@ -227,7 +224,7 @@ namespace Sable
                 ExcMessage("Turbulence/Model name = k-epsilon needs a time "
                            "step (dt > 0)."));
     TurbulenceResult   result;
-    const unsigned int n = geometry.cells.size();
+    const unsigned int n     = geometry.cells.size();
     const auto        &cells = geometry.cells;
     const auto        &k_old = state.turbulent_energy;
     const auto        &e_old = state.dissipation;
@@ -255,7 +252,8 @@ namespace Sable
         const auto &face = geometry.boundary_faces[b];
         if (input.face_kind[b] == FluidBoundary::wall)
           {
-            Tensor<1, dim> slip = input.face_velocity[b] - input.wall_velocity[b];
+            Tensor<1, dim> slip =
+              input.face_velocity[b] - input.wall_velocity[b];
             slip -= (slip * face.normal) * face.normal;
             const double u_tau = law.friction_velocity(slip.norm());
             k_face[b]          = u_tau * u_tau / std::sqrt(c_mu);
@@ -268,8 +266,8 @@ namespace Sable
           {
             const double u = intensity * input.face_velocity[b].norm();
             k_face[b]      = 1.5 * u * u;
-            e_face[b] = std::pow(c_mu, 0.75) * std::pow(k_face[b], 1.5) /
-                        length_scale;
+            e_face[b] =
+              std::pow(c_mu, 0.75) * std::pow(k_face[b], 1.5) / length_scale;
             dirichlet[b] = true;
           }
       }
@@ -300,8 +298,9 @@ namespace Sable
               const double volume = porosity[c] * cells[c].volume;
               const double production =
                 nu_t[c] *
-                input.strain_rate_squared[cells[c].iterator->active_cell_index()];
-              const double old = which == 0 ? k_old[c] : e_old[c];
+                input
+                  .strain_rate_squared[cells[c].iterator->active_cell_index()];
+              const double old  = which == 0 ? k_old[c] : e_old[c];
               const double sink = which == 0 ? rate[c] : c2 * rate[c];
               const double source =
                 which == 0 ? production : c1 * rate[c] * production;
@@ -315,8 +314,9 @@ namespace Sable
             // Upwind inflow (advective form): the downstream cell gets
             // |F| (x_down - x_up).
             const double vn = 0.5 * (velocity(f.a) + velocity(f.b)) * f.normal;
-            const unsigned int up = vn > 0 ? f.a : f.b, down = vn > 0 ? f.b : f.a;
-            const double flux = std::abs(vn) * f.area * porosity[up];
+            const unsigned int up   = vn > 0 ? f.a : f.b,
+                               down = vn > 0 ? f.b : f.a;
+            const double flux       = std::abs(vn) * f.area * porosity[up];
             add(down, down, flux);
             add(down, up, -flux);
             const double diffusion =
@@ -333,14 +333,13 @@ namespace Sable
               continue;
             const auto  &face  = geometry.boundary_faces[b];
             const double value = which == 0 ? k_face[b] : e_face[b];
-            double       coefficient =
-              face.area / face.distance * porosity[face.a] *
-              (nu + nu_t[face.a] / sigma);
+            double coefficient = face.area / face.distance * porosity[face.a] *
+                                 (nu + nu_t[face.a] / sigma);
             // Inflow through an inlet brings the inlet's value.
             if (input.face_kind[b] == FluidBoundary::inlet)
-              coefficient += std::max(-(input.face_velocity[b] * face.normal),
-                                      0.) *
-                             face.area * porosity[face.a];
+              coefficient +=
+                std::max(-(input.face_velocity[b] * face.normal), 0.) *
+                face.area * porosity[face.a];
             add(face.a, face.a, coefficient);
             rhs[cells[face.a].dof] += coefficient * value;
           }

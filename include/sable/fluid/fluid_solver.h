@@ -76,7 +76,7 @@ namespace Sable
   {
     unsigned int linear_iterations = 0;
     /** Inner GMRES iterations on the velocity block (expensive stage). */
-    unsigned int inner_iterations = 0;
+    unsigned int inner_iterations  = 0;
     unsigned int picard_iterations = 0;
     double       residual          = 0;
     bool         converged         = true;
@@ -293,11 +293,11 @@ namespace Sable
     unsigned int cheap_iterations = 30;
     /** Inner GMRES iterations of the last solve (expensive stage). */
     unsigned int inner_iterations = 0;
-    double                    tolerance        = 1e-8;
-    unsigned int              max_iterations   = 500;
-    unsigned int              max_picard       = 30;
-    double                    picard_tolerance = 1e-9;
-    bool                      pinned_pressure  = false;
+    double       tolerance        = 1e-8;
+    unsigned int max_iterations   = 500;
+    unsigned int max_picard       = 30;
+    double       picard_tolerance = 1e-9;
+    bool         pinned_pressure  = false;
     /** Whether the Schur approximation has its Laplacian part. */
     bool has_laplace = false;
 
@@ -316,7 +316,7 @@ namespace Sable
      * pressure convection-diffusion operator F_p (pressure block only). */
     dealii::TrilinosWrappers::BlockSparseMatrix matrix, preconditioner_matrix,
       pcd_matrix;
-    dealii::TrilinosWrappers::MPI::BlockVector  rhs, lumped_mass;
+    dealii::TrilinosWrappers::MPI::BlockVector rhs, lumped_mass;
     /** The solution with ghosts (v^n before a step, v^{n+1} after). */
     dealii::TrilinosWrappers::MPI::BlockVector solution;
     /** v^n during a step (Picard iterations change solution). */

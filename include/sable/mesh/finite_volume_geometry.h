@@ -54,7 +54,7 @@ namespace Sable
     /** A boundary face of an owned cell. */
     struct BoundaryFace
     {
-      unsigned int               a;
+      unsigned int a;
       /** The face's number in cell a. */
       unsigned int               face_no;
       dealii::types::boundary_id id;

@@ -63,8 +63,8 @@ namespace Sable
     /** The smallest and largest y+ = delta u_tau / nu on the walls. */
     double y_plus_min = 0, y_plus_max = 0;
     /** The largest nu_t / nu_f. */
-    double max_viscosity_ratio = 0;
-    bool        converged = true;
+    double      max_viscosity_ratio = 0;
+    bool        converged           = true;
     std::string note;
   };
 
