@@ -116,7 +116,11 @@ namespace Sable
             // GMRES with the AMG (FGMRES allows a preconditioner that
             // changes from one application to the next).
             SolverControl control(200, inner_tolerance * tmp_u.l2_norm());
-            SolverGMRES<TrilinosWrappers::MPI::Vector> gmres(control);
+            // Right preconditioning: the tolerance bounds the true residual.
+            SolverGMRES<TrilinosWrappers::MPI::Vector> gmres(
+              control,
+              SolverGMRES<TrilinosWrappers::MPI::Vector>::AdditionalData(30,
+                                                                         true));
             dst.block(0) = 0;
             try
               {
@@ -224,16 +228,16 @@ namespace Sable
         "weight: best where they or the viscosity dominate (settling, beds, "
         "charging), blind to advection. pcd: pressure convection-diffusion "
         "M^-1 F_p L^-1 (Elman, Silvester and Wathen), which follows the "
-        "advection: for flows at cell Peclet numbers above ~1 (channel "
-        "flow: 20-30 iterations where Cahouet-Chabard takes 150-450), about "
-        "twice the iterations of Cahouet-Chabard in drag-dominated "
-        "suspensions (doc/theory.md).");
+        "advection: for flows at cell Peclet numbers above ~1 (a turbulent "
+        "channel converges where Cahouet-Chabard fails), up to twice the "
+        "iterations of Cahouet-Chabard in drag-dominated suspensions "
+        "(doc/theory.md).");
       prm.declare_entry(
         "Cheap iterations",
         "30",
         Patterns::Integer(0),
         "FGMRES iterations with one AMG V-cycle for the velocity block "
-        "before the solver switches to solving that block to 1e-2 by an "
+        "before the solver switches to solving that block to 1e-1 by an "
         "inner GMRES (for advection-dominated flows). 0: always the inner "
         "solve.");
       prm.declare_entry("Linear solver tolerance",
@@ -905,7 +909,7 @@ namespace Sable
     // Two stages (as ASPECT does): a cheap preconditioner with one AMG
     // V-cycle for A, enough where viscosity, drag or the time derivative
     // dominate; if it has not converged after `Cheap iterations`, go on from
-    // where it stopped with A solved to 1e-2 by an inner GMRES, which
+    // where it stopped with A solved to 1e-1 by an inner GMRES, which
     // advection-dominated flows need (one V-cycle of smoothed aggregation
     // is a poor inverse of a convection operator).
     converged               = true;
@@ -924,7 +928,7 @@ namespace Sable
             control,
             SolverFGMRES<TrilinosWrappers::MPI::BlockVector>::AdditionalData(
               100));
-          preconditioner.inner_tolerance = stage == 0 ? 0. : 1e-2;
+          preconditioner.inner_tolerance = stage == 0 ? 0. : 1e-1;
           converged                      = true;
           try
             {

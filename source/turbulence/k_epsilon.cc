@@ -79,8 +79,9 @@ namespace Sable
                         "kappa of the log law u+ = ln(y+) / kappa + B.");
       prm.declare_entry("Log law intercept",
                         "5.2",
-                        Patterns::Double(),
-                        "B of the log law.");
+                        Patterns::Double(1, 20),
+                        "B of the log law (at least 1, so that the linear "
+                        "and the log law meet).");
       prm.declare_entry("Wall distance",
                         "1e-3",
                         Patterns::Double(1e-12),
@@ -351,6 +352,16 @@ namespace Sable
         if (!result.converged)
           return result;
       }
+    bool broken = false;
+    for (unsigned int c = 0; c < n; ++c)
+      if (cells[c].owned)
+        broken = broken || !std::isfinite(k_new[c]) || !std::isfinite(e_new[c]);
+    if (Utilities::MPI::logical_or(broken, comm))
+      {
+        result.converged = false;
+        result.note      = "k or epsilon is not a finite number";
+        return result;
+      }
     unsigned int floored = 0;
     double       ratio   = 0;
     for (unsigned int c = 0; c < n; ++c)
@@ -390,7 +401,12 @@ namespace Sable
     amg.initialize(matrix, data);
     const double  norm = rhs.l2_norm();
     SolverControl control(200, std::max(tolerance * norm, 1e-300));
-    SolverGMRES<TrilinosWrappers::MPI::Vector> gmres(control);
+    // Right preconditioning: the tolerance then bounds the true residual
+    // (left preconditioning would measure the AMG-applied one, whose size
+    // scales with dt / V).
+    SolverGMRES<TrilinosWrappers::MPI::Vector> gmres(
+      control,
+      SolverGMRES<TrilinosWrappers::MPI::Vector>::AdditionalData(30, true));
     try
       {
         if (norm > 0)
