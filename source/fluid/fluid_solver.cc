@@ -647,8 +647,8 @@ namespace Sable
     rhs         = 0;
     lumped_mass = 0;
 
-    const QGauss<dim>                quadrature(fe.degree + 2);
-    const QGauss<dim - 1>            face_quadrature(fe.degree + 2);
+    const QGauss<dim>                quadrature(fe.degree + 1);
+    const QGauss<dim - 1>            face_quadrature(fe.degree + 1);
     FEValues<dim>                    fv(fe,
                      quadrature,
                      update_values | update_gradients |
