@@ -1079,31 +1079,24 @@ namespace Sable
                                      TurbulenceInput<dim> &input) const
   {
     const unsigned int n = tria->n_active_cells();
-    input.cell_velocity.assign(n, Tensor<1, dim>());
     input.strain_rate_squared.assign(n, 0.);
     const QGauss<dim>                    quadrature(fe.degree + 1);
     FEValues<dim>                        fv(fe,
                      quadrature,
                      update_values | update_gradients | update_JxW_values);
     const FEValuesExtractors::Vector     v(0);
-    std::vector<Tensor<1, dim>>          vq(quadrature.size());
     std::vector<SymmetricTensor<2, dim>> sq(quadrature.size());
-    for (const auto &cell : dof_handler.active_cell_iterators())
+    for (const auto &cell : owned_cells)
       {
-        if (cell->is_artificial())
-          continue;
         fv.reinit(cell);
-        fv[v].get_function_values(solution, vq);
         fv[v].get_function_symmetric_gradients(solution, sq);
         const unsigned int a      = cell->active_cell_index();
         double             volume = 0;
         for (unsigned int q = 0; q < quadrature.size(); ++q)
           {
-            input.cell_velocity[a] += vq[q] * fv.JxW(q);
             input.strain_rate_squared[a] += 2. * (sq[q] * sq[q]) * fv.JxW(q);
             volume += fv.JxW(q);
           }
-        input.cell_velocity[a] /= volume;
         input.strain_rate_squared[a] /= volume;
       }
 

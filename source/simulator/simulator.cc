@@ -209,6 +209,7 @@ namespace Sable
         // k and epsilon follow the new velocity; their nu_t is the next
         // step's (doc/theory.md).
         fluid.turbulence_input(fv, turbulence_input);
+        turbulence_input.cell_velocity = &interphase.fluid_cell_velocity();
         turbulence_result =
           turbulence->advance(state.dt, fv, turbulence_input, state);
         if (!turbulence_result.converged)

@@ -240,7 +240,7 @@ namespace Sable
         rate[c]     = std::max(e_old[c], floor_e) / std::max(k_old[c], floor_k);
       }
     auto velocity = [&](const unsigned int c) {
-      return input.cell_velocity[cells[c].iterator->active_cell_index()];
+      return (*input.cell_velocity)[cells[c].iterator->active_cell_index()];
     };
 
     // The wall and inlet values on the boundary faces.

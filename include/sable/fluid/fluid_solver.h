@@ -174,7 +174,9 @@ namespace Sable
 
     /**
      * What a turbulence model needs of the current solution, on the cells and
-     * boundary faces of @p geometry (the same mesh).
+     * boundary faces of @p geometry (the same mesh): the strain rates and the
+     * face velocities (the cell velocities come from the interphase's
+     * cache).
      */
     void
     turbulence_input(const FiniteVolumeGeometry<dim> &geometry,

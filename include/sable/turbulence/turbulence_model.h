@@ -37,8 +37,8 @@ namespace Sable
   struct TurbulenceInput
   {
     /** Cell averages of the fluid velocity, by active_cell_index (owned and
-     * ghost cells), in m/s. */
-    std::vector<dealii::Tensor<1, dim>> cell_velocity;
+     * ghost cells), in m/s: the interphase's cache of them, not a copy. */
+    const std::vector<dealii::Tensor<1, dim>> *cell_velocity = nullptr;
     /** Cell averages of 2 S:S (S the strain rate), by active_cell_index
      * (owned cells), in 1/s^2. */
     std::vector<double> strain_rate_squared;
