@@ -1,18 +1,29 @@
 // Benchmark of one solid-pressure step (not a test: it prints a table).
 //
-// For a packed bed in a 2D box (the lower half at phi_max, resting under
+// For a packed bed in a box (the lower half at phi_max, resting under
 // gravity, so b > 0 along the floor and the answer is the hydrostatic p_s) on
-// n x n cells it times, on the ranks it runs on:
+// n^dim cells it times, on the ranks it runs on:
 //   transport  one predictor and one correction/transport of the granular
-//   phase, Poisson    one AMG-preconditioned CG solve with the QP matrix A on
-//   the set
-//              where p > 0 (setup included, relative tolerance 1e-12): the
-//              floor for a QP step,
+//              phase,
+//   Poisson    one AMG-preconditioned CG solve with the QP matrix A on the
+//              set where p > 0 (relative tolerance 1e-12): the floor for a
+//              QP step, split into the masked assembly, the AMG set-up and
+//              the CG iterations,
 //   AS warm    the active-set solver started from the previous step's p_s,
 //   AS cold    the active-set solver started from p_s = 0 (up to --cold-max),
+//              from the packed cells and nested (coarse to fine),
 //   Ipopt      the reference solver, cold (up to --ipopt-max),
-// and the peak resident memory. Usage:
-//   sable-benchmark [--max n] [--ipopt-max n] [--cold-max n]
+// and the peak resident memory. Every time is the minimum over --repeat runs
+// (this VM's timings vary by tens of per cent from one run to the next).
+//
+// With --independent each rank solves its own copy of the whole problem on
+// MPI_COMM_SELF at the same time as the others: the throughput the machine
+// gives to two simultaneous serial runs, the ceiling for a parallel speed-up.
+//
+// Usage:
+//   sable-benchmark [--dim 2|3] [--geometry box|disc] [--max n] [--ipopt-max n]
+//   [--cold-max n]
+//                   [--grain-weight w] [--repeat r] [--independent 0|1]
 //   mpirun -np 2 sable-benchmark ...
 #include <deal.II/base/mpi.h>
 #include <deal.II/base/parameter_handler.h>
@@ -31,8 +42,11 @@
 #include <sable/solid_pressure/qp.h>
 #include <sable/solid_pressure/solver.h>
 
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <iostream>
+#include <limits>
 #include <string>
 #include <sys/resource.h>
 
@@ -41,6 +55,16 @@ using namespace Sable;
 
 namespace
 {
+  /** What the command line chose. */
+  struct Options
+  {
+    unsigned int dim = 2, max_n = 1024, ipopt_max = 256, cold_max = 256;
+    unsigned int weight = 10, repeat = 3;
+    bool         independent = false;
+    /** box, or disc: the 2D drum's mesh (hyper_ball, R = 0.1 m). */
+    std::string geometry = "box";
+  };
+
   double
   peak_memory_mb(const MPI_Comm comm)
   {
@@ -49,16 +73,257 @@ namespace
     return Utilities::MPI::sum(usage.ru_maxrss / 1024., comm);
   }
 
-  /** Wall time of f() with barriers around it, max over ranks. */
+  /**
+   * The least wall time of @p repeat calls of f(), each between barriers on
+   * @p world and taken as the maximum over its ranks. @p before runs ahead
+   * of every call, untimed (to restore the start).
+   */
+  template <class F, class B>
+  double
+  timed(const MPI_Comm world, const unsigned int repeat, B &&before, F &&f)
+  {
+    double best = std::numeric_limits<double>::max();
+    for (unsigned int r = 0; r < repeat; ++r)
+      {
+        before();
+        MPI_Barrier(world);
+        Timer timer;
+        f();
+        timer.stop();
+        MPI_Barrier(world);
+        best = std::min(best, Utilities::MPI::max(timer.wall_time(), world));
+      }
+    return best;
+  }
+
   template <class F>
   double
-  timed(const MPI_Comm comm, F &&f)
+  timed(const MPI_Comm world, const unsigned int repeat, F &&f)
   {
-    MPI_Barrier(comm);
-    Timer timer;
-    f();
-    MPI_Barrier(comm);
-    return Utilities::MPI::max(timer.wall_time(), comm);
+    return timed(
+      world, repeat, [] {}, f);
+  }
+
+  /**
+   * One row of the table: the bed on the coarse mesh (coarse^dim cells for
+   * the box, 5 for the disc) refined @p refinements times.
+   */
+  template <int dim>
+  void
+  run(const unsigned int refinements,
+      const unsigned int coarse,
+      const Options     &opt)
+  {
+    const MPI_Comm     world = MPI_COMM_WORLD;
+    const MPI_Comm     comm  = opt.independent ? MPI_COMM_SELF : MPI_COMM_WORLD;
+    const bool         root  = Utilities::MPI::this_mpi_process(world) == 0;
+    const unsigned int r     = opt.repeat;
+
+    parallel::distributed::Triangulation<dim> tria(comm);
+    // The bed fills the lower half: below this height.
+    double surface = 0.5;
+    if (opt.geometry == "disc")
+      {
+        GridGenerator::hyper_ball(tria, Point<dim>(), 0.1);
+        surface = 0;
+      }
+    else
+      {
+        std::vector<unsigned int> subdivisions(dim, coarse);
+        Point<dim>                corner;
+        for (unsigned int d = 0; d < dim; ++d)
+          corner[d] = 1;
+        GridGenerator::subdivided_hyper_rectangle(
+          tria, subdivisions, Point<dim>(), corner, true);
+      }
+    // The partition weighted by content, as the simulator's "Grain cell
+    // weight" makes it.
+    const unsigned int weight = opt.weight;
+    tria.signals.weight.connect(
+      [weight, surface](const typename Triangulation<dim>::cell_iterator &cell,
+                        const typename Triangulation<dim>::CellStatus) {
+        return cell->center()[dim - 1] < surface ? 1000u * weight : 1000u;
+      });
+    tria.refine_global(refinements);
+    const unsigned int n_cells = tria.n_global_active_cells();
+    FE_DGQ<dim>        fe(0);
+    DoFHandler<dim>    dof_handler(tria);
+    dof_handler.distribute_dofs(fe);
+    BoundaryConditions<dim>   bc;
+    FiniteVolumeGeometry<dim> geometry;
+    geometry.reinit(dof_handler, bc);
+    GhostExchange<dim> exchange;
+    exchange.reinit(geometry, comm);
+    State<dim> state;
+    state.resize(geometry.cells.size());
+    for (unsigned int c = 0; c < geometry.cells.size(); ++c)
+      state.phi[c] = geometry.cells[c].centroid[dim - 1] < surface ? 0.6 : 0.;
+    RunParameters run;
+    run.gravity.assign(dim, 0.);
+    run.gravity[dim - 1] = -9.81;
+    GranularSolver<dim> granular;
+    granular.initialize(run, bc);
+    PressureSystem<dim>   system;
+    QuadraticProgram<dim> qp;
+    qp.communicator = comm;
+    qp.p_ref        = 0.6 * 2500 * 9.81 * (opt.geometry == "disc" ? 0.1 : 1.);
+    qp.phi_max      = 0.6;
+    qp.reinit(dof_handler, geometry);
+    const double dt = 1e-4;
+
+    const double t_predict = timed(world, r, [&] {
+      granular.predict(geometry, exchange, state, dt, system);
+    });
+    qp.assemble(system);
+
+    ParameterHandler prm;
+    SolidPressureParameters::declare_parameters(prm);
+    TrilinosWrappers::MPI::Vector p(qp.rhs);
+    QPResult                      cold, nested;
+    double                        t_cold = -1, t_nested = -1;
+    const auto                    within = [&](const unsigned int side) {
+      return n_cells <= std::pow(side, dim);
+    };
+    if (within(opt.cold_max))
+      {
+        t_cold = timed(
+          world,
+          r,
+          [&] { p = 0; },
+          [&] {
+            // A fresh solver: nothing cached, as after a mesh change.
+            auto active = create_solid_pressure_solver<dim>(prm, "active set");
+            cold        = active->solve(qp, p);
+          });
+        prm.enter_subsection("Solid pressure");
+        prm.enter_subsection("Active set");
+        prm.set("Cold start", "nested");
+        prm.leave_subsection();
+        prm.leave_subsection();
+        t_nested = timed(
+          world,
+          r,
+          [&] { p = 0; },
+          [&] {
+            auto active = create_solid_pressure_solver<dim>(prm, "active set");
+            nested      = active->solve(qp, p);
+          });
+        prm.enter_subsection("Solid pressure");
+        prm.enter_subsection("Active set");
+        prm.set("Cold start", "packed cells");
+        prm.leave_subsection();
+        prm.leave_subsection();
+      }
+    auto active = create_solid_pressure_solver<dim>(prm, "active set");
+    p           = 0;
+    if (t_cold < 0)
+      cold = active->solve(qp, p);
+    else
+      active->solve(qp, p);
+    // A second step of the same bed: the warm start a run sees.
+    for (unsigned int c = 0; c < geometry.cells.size(); ++c)
+      if (geometry.cells[c].owned)
+        state.pressure[c] = p[geometry.cells[c].dof];
+    exchange.update(state.pressure);
+    const State<dim> before_correct = state;
+    const double     t_correct      = timed(
+      world,
+      r,
+      [&] { state = before_correct; },
+      [&] { granular.correct(geometry, exchange, dt, state); });
+    granular.predict(geometry, exchange, state, dt, system);
+    qp.assemble(system);
+    QPResult                            warm;
+    const TrilinosWrappers::MPI::Vector p_start(p);
+    const double                        t_warm = timed(
+      world, r, [&] { p = p_start; }, [&] { warm = active->solve(qp, p); });
+
+    // The floor: one AMG-CG solve with A on the set where p > 0 (the other
+    // rows and columns replaced by their diagonal, as the active-set
+    // solver's last iteration sees it).
+    std::vector<bool> mask(geometry.cells.size(), false);
+    {
+      TrilinosWrappers::MPI::Vector ghosted(geometry.owned_dofs,
+                                            geometry.relevant_dofs,
+                                            comm);
+      ghosted = p;
+      for (unsigned int c = 0; c < geometry.cells.size(); ++c)
+        mask[c] = ghosted[geometry.cells[c].dof] > 0;
+    }
+    TrilinosWrappers::SparseMatrix masked;
+    TrilinosWrappers::MPI::Vector  x(qp.rhs), rhs(qp.rhs), raw_rhs(qp.rhs);
+    for (unsigned int c = 0; c < geometry.cells.size(); ++c)
+      if (geometry.cells[c].owned)
+        raw_rhs[geometry.cells[c].dof] =
+          mask[c] ? qp.rhs[geometry.cells[c].dof] : 0.;
+    raw_rhs.compress(VectorOperation::insert);
+    const double                      t_assemble = timed(world, r, [&] {
+      qp.assemble_masked(mask, masked);
+      // Scaled to entries of order one, as the active-set solver does.
+      const double scale = 1. / qp.largest_diagonal(mask);
+      masked *= scale;
+      rhs = raw_rhs;
+      rhs *= scale;
+    });
+    TrilinosWrappers::PreconditionAMG amg;
+    const double                      t_setup       = timed(world, r, [&] {
+      TrilinosWrappers::PreconditionAMG::AdditionalData data;
+      data.elliptic = true;
+      amg.initialize(masked, data);
+    });
+    unsigned int                      cg_iterations = 0;
+    const double                      t_cg          = timed(world, r, [&] {
+      SolverControl control(5000, 1e-12 * rhs.l2_norm());
+      SolverCG<TrilinosWrappers::MPI::Vector> cg(control);
+      x = 0;
+      cg.solve(masked, x, rhs, amg);
+      cg_iterations = control.last_step();
+    });
+    const double                      t_poisson = t_assemble + t_setup + t_cg;
+
+    QPResult ip;
+    double   t_ipopt = -1;
+    if (within(opt.ipopt_max))
+      {
+        auto ipopt = create_solid_pressure_solver<dim>(prm, "ipopt");
+        TrilinosWrappers::MPI::Vector q(qp.rhs);
+        // Ipopt once: it is the slow reference, not the subject.
+        t_ipopt = timed(
+          world, 1, [&] { q = 0; }, [&] { ip = ipopt->solve(qp, q); });
+      }
+    const double mb = peak_memory_mb(world);
+    if (root)
+      {
+        std::printf(
+          "| %u | %.3g | %.3g + %.3g + %.3g = %.3g (%u) | %.3g (%u) | %.2f |",
+          n_cells,
+          t_predict + t_correct,
+          t_assemble,
+          t_setup,
+          t_cg,
+          t_poisson,
+          cg_iterations,
+          t_warm,
+          warm.iterations,
+          t_warm / t_poisson);
+        if (t_cold >= 0)
+          std::printf(" %.3g (%u) | %.3g (%u) |",
+                      t_cold,
+                      cold.iterations,
+                      t_nested,
+                      nested.iterations);
+        else
+          std::printf(" - | - |");
+        if (t_ipopt >= 0)
+          std::printf(" %.3g (%u) | %.1f |",
+                      t_ipopt,
+                      ip.iterations,
+                      t_ipopt / t_poisson);
+        else
+          std::printf(" - | - |");
+        std::printf(" %.0f |\n", mb);
+        std::fflush(stdout);
+      }
   }
 } // namespace
 
@@ -66,167 +331,86 @@ int
 main(int argc, char **argv)
 {
   Utilities::MPI::MPI_InitFinalize mpi(argc, argv, 1);
-  const MPI_Comm                   comm = MPI_COMM_WORLD;
-  unsigned int max_n = 1024, ipopt_max = 256, cold_max = 256;
-  for (int i = 1; i + 1 < argc; i += 2)
+  Options                          opt;
+  for (int i = 1; i < argc; i += 2)
     {
-      const std::string  a = argv[i];
+      const std::string a = argv[i];
+      if (i + 1 >= argc)
+        {
+          std::cerr << "option " << a << " needs a value" << std::endl;
+          return 1;
+        }
+      if (a == "--geometry")
+        {
+          opt.geometry = argv[i + 1];
+          if (opt.geometry != "box" && opt.geometry != "disc")
+            {
+              std::cerr << "--geometry is box or disc, not " << opt.geometry
+                        << std::endl;
+              return 1;
+            }
+          continue;
+        }
       const unsigned int v = std::stoi(argv[i + 1]);
-      if (a == "--max")
-        max_n = v;
+      if (a == "--dim" && (v == 2 || v == 3))
+        opt.dim = v;
+      else if (a == "--max")
+        opt.max_n = v;
       else if (a == "--ipopt-max")
-        ipopt_max = v;
+        opt.ipopt_max = v;
       else if (a == "--cold-max")
-        cold_max = v;
+        opt.cold_max = v;
+      else if (a == "--grain-weight" && v >= 1)
+        opt.weight = v;
+      else if (a == "--repeat" && v >= 1)
+        opt.repeat = v;
+      else if (a == "--independent")
+        opt.independent = v != 0;
       else
         {
-          std::cerr << "unknown option " << a << std::endl;
+          std::cerr << "unknown option or value: " << a << ' ' << argv[i + 1]
+                    << std::endl;
           return 1;
         }
     }
-  const bool root = Utilities::MPI::this_mpi_process(comm) == 0;
-  if (root)
-    std::printf(
-      "# 2D packed bed, %u rank(s); times in s, memory summed over ranks\n"
-      "| cells | transport | Poisson (CG it) | AS warm (outer) | AS warm / Poisson "
-      "| AS cold (outer) | Ipopt (it) | Ipopt / Poisson | peak MB |\n"
-      "|---|---|---|---|---|---|---|---|---|\n",
-      Utilities::MPI::n_mpi_processes(comm));
-
-  ParameterHandler prm;
-  SolidPressureParameters::declare_parameters(prm);
-  for (unsigned int n = 64; n <= max_n; n *= 2)
+  const MPI_Comm world = MPI_COMM_WORLD;
+  if (opt.geometry == "disc" && opt.dim != 2)
     {
-      parallel::distributed::Triangulation<2> tria(comm);
-      GridGenerator::subdivided_hyper_rectangle(
-        tria, {16, 16}, Point<2>(), Point<2>(1, 1), true);
-      // The partition weighted by content, as the simulator's "Grain cell
-      // weight = 10" makes it: each rank gets half of the bed.
-      tria.signals.weight.connect(
-        [](const Triangulation<2>::cell_iterator &cell,
-           const Triangulation<2>::CellStatus) {
-          return cell->center()[1] < 0.5 ? 10000u : 1000u;
-        });
-      tria.refine_global(static_cast<unsigned int>(std::log2(n / 16)));
-      FE_DGQ<2>     fe(0);
-      DoFHandler<2> dof_handler(tria);
-      dof_handler.distribute_dofs(fe);
-      BoundaryConditions<2>   bc;
-      FiniteVolumeGeometry<2> geometry;
-      geometry.reinit(dof_handler, bc);
-      GhostExchange<2> exchange;
-      exchange.reinit(geometry, comm);
-      State<2> state;
-      state.resize(geometry.cells.size());
-      for (unsigned int c = 0; c < geometry.cells.size(); ++c)
-        state.phi[c] = geometry.cells[c].centroid[1] < 0.5 ? 0.6 : 0.;
-      RunParameters run;
-      run.gravity = {0., -9.81};
-      GranularSolver<2> granular;
-      granular.initialize(run, bc);
-      PressureSystem<2>   system;
-      QuadraticProgram<2> qp;
-      qp.p_ref   = 0.6 * 2500 * 9.81;
-      qp.phi_max = 0.6;
-      qp.reinit(dof_handler, geometry);
-      const double dt = 1e-4;
-
-      const double t_predict = timed(comm, [&] {
-        granular.predict(geometry, exchange, state, dt, system);
-      });
-      qp.assemble(system);
-
-      auto active = create_solid_pressure_solver<2>(prm, "active set");
-      TrilinosWrappers::MPI::Vector p(qp.rhs);
-      QPResult                      cold;
-      double                        t_cold = -1;
-      p                                    = 0;
-      if (n <= cold_max)
-        t_cold = timed(comm, [&] { cold = active->solve(qp, p); });
+      std::cerr << "--geometry disc is 2D only" << std::endl;
+      return 1;
+    }
+  if (Utilities::MPI::this_mpi_process(world) == 0)
+    std::printf(
+      "# %uD packed bed (%s), %u rank(s)%s, grain cell weight %u; times in s "
+      "(least of %u), memory summed over ranks\n"
+      "| cells | transport | Poisson: assemble + AMG setup + CG = total (CG "
+      "it) | AS warm (outer) | AS warm / Poisson | AS cold (outer) | AS cold nested "
+      "(fine outer) | Ipopt "
+      "(it) | Ipopt / Poisson | peak MB |\n"
+      "|---|---|---|---|---|---|---|---|---|---|\n",
+      opt.dim,
+      opt.geometry == "disc" ? "the half-filled drum at rest" : "box",
+      Utilities::MPI::n_mpi_processes(world),
+      opt.independent ? ", each its own copy" : "",
+      opt.weight,
+      opt.repeat);
+  // The box: 2D from a 16^2 mesh (64^2 ... max^2), 3D from 12^3 (24^3 ...
+  // max^3; 96^3 = 884736 cells). The disc from its 5 (2D) cells, from
+  // 5120 cells up to max^2.
+  const unsigned int coarse = opt.dim == 2 ? 16 : 12;
+  const double       coarse_cells =
+    opt.geometry == "disc" ? 5. : std::pow(coarse, opt.dim);
+  const double smallest = opt.dim == 2 ? 4096 : 13824;
+  for (unsigned int r = 0;; ++r)
+    {
+      const double cells = coarse_cells * std::pow(2., opt.dim * r);
+      if (cells > std::pow(opt.max_n, opt.dim))
+        break;
+      if (cells < smallest)
+        continue;
+      if (opt.dim == 2)
+        run<2>(r, coarse, opt);
       else
-        cold = active->solve(qp, p);
-      // A second step of the same bed: the warm start a run sees.
-      for (unsigned int c = 0; c < geometry.cells.size(); ++c)
-        if (geometry.cells[c].owned)
-          state.pressure[c] = p[geometry.cells[c].dof];
-      exchange.update(state.pressure);
-      const double t_correct =
-        timed(comm, [&] { granular.correct(geometry, exchange, dt, state); });
-      granular.predict(geometry, exchange, state, dt, system);
-      qp.assemble(system);
-      QPResult     warm;
-      const double t_warm = timed(comm, [&] { warm = active->solve(qp, p); });
-
-      // The floor: one AMG-CG solve with A on the set where p > 0 (the
-      // other rows and columns replaced by their diagonal, as the active-set
-      // solver's last iteration sees it), AMG setup included.
-      std::vector<bool> mask(geometry.cells.size(), false);
-      {
-        TrilinosWrappers::MPI::Vector ghosted(geometry.owned_dofs,
-                                              geometry.relevant_dofs,
-                                              comm);
-        ghosted = p;
-        for (unsigned int c = 0; c < geometry.cells.size(); ++c)
-          mask[c] = ghosted[geometry.cells[c].dof] > 0;
-      }
-      TrilinosWrappers::SparseMatrix masked;
-      TrilinosWrappers::MPI::Vector  x(qp.rhs), rhs(qp.rhs);
-      for (unsigned int c = 0; c < geometry.cells.size(); ++c)
-        if (geometry.cells[c].owned)
-          rhs[geometry.cells[c].dof] =
-            mask[c] ? qp.rhs[geometry.cells[c].dof] : 0.;
-      rhs.compress(VectorOperation::insert);
-      unsigned int cg_iterations = 0;
-      const double t_poisson     = timed(comm, [&] {
-        qp.assemble_masked(mask, masked);
-        // Scaled to entries of order one, as the active-set solver does.
-        const double scale = 1. / qp.largest_diagonal(mask);
-        masked *= scale;
-        rhs *= scale;
-        TrilinosWrappers::PreconditionAMG                 amg;
-        TrilinosWrappers::PreconditionAMG::AdditionalData data;
-        data.elliptic = true;
-        amg.initialize(masked, data);
-        SolverControl control(5000, 1e-12 * rhs.l2_norm());
-        SolverCG<TrilinosWrappers::MPI::Vector> cg(control);
-        x = 0;
-        cg.solve(masked, x, rhs, amg);
-        cg_iterations = control.last_step();
-      });
-
-      QPResult ip;
-      double   t_ipopt = -1;
-      if (n <= ipopt_max)
-        {
-          auto ipopt = create_solid_pressure_solver<2>(prm, "ipopt");
-          TrilinosWrappers::MPI::Vector q(qp.rhs);
-          q       = 0;
-          t_ipopt = timed(comm, [&] { ip = ipopt->solve(qp, q); });
-        }
-      const double mb = peak_memory_mb(comm);
-      if (root)
-        {
-          std::printf("| %u | %.3g | %.3g (%u) | %.3g (%u) | %.2f |",
-                      n * n,
-                      t_predict + t_correct,
-                      t_poisson,
-                      cg_iterations,
-                      t_warm,
-                      warm.iterations,
-                      t_warm / t_poisson);
-          if (t_cold >= 0)
-            std::printf(" %.3g (%u) |", t_cold, cold.iterations);
-          else
-            std::printf(" - |");
-          if (t_ipopt >= 0)
-            std::printf(" %.3g (%u) | %.1f |",
-                        t_ipopt,
-                        ip.iterations,
-                        t_ipopt / t_poisson);
-          else
-            std::printf(" - | - |");
-          std::printf(" %.0f |\n", mb);
-          std::fflush(stdout);
-        }
+        run<3>(r, coarse, opt);
     }
 }

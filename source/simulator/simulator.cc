@@ -364,9 +364,11 @@ namespace Sable
               << " ended at residual " << result.residual << " (" << result.note
               << "); trying " << qp_parameters.fallback_name << std::endl;
         pressure_vector        = warm;
-        const unsigned int its = result.iterations;
-        result                 = qp_fallback->solve(qp, pressure_vector);
+        const unsigned int its        = result.iterations;
+        const unsigned int linear_its = result.linear_iterations;
+        result = qp_fallback->solve(qp, pressure_vector);
         result.iterations += its;
+        result.linear_iterations += linear_its;
         result.note = "fallback " + qp_parameters.fallback_name;
       }
     if (result.residual > qp_parameters.tolerance)
@@ -558,6 +560,7 @@ namespace Sable
     stats.add("max_solid_speed", vmax);
     stats.add("qp_iterations", qp_result.iterations);
     stats.add("qp_kkt_residual", qp_result.residual);
+    stats.add("qp_linear_iterations", qp_result.linear_iterations);
     stats.add("friction_iterations",
               state.step ? granular.last_friction().passes : 0);
     stats.add("friction_cg_iterations",

@@ -5,6 +5,9 @@
 
 #include <sable/solid_pressure/solver.h>
 
+#include <Epetra_CrsMatrix.h>
+#include <Epetra_Import.h>
+#include <Epetra_Vector.h>
 #include <memory>
 
 namespace Sable
@@ -18,8 +21,10 @@ namespace Sable
    * solves A_PP p_P = b_P with p = 0 elsewhere by CG preconditioned with
    * Trilinos ML AMG, and stops when the set no longer changes and the
    * residual is below the tolerance. Warm-started from the last step's p_s,
-   * so in a steady flow it needs one or two outer iterations; a cold start
-   * (p = 0) begins from the cells the predictor leaves packed.
+   * so in a steady flow it needs one or two outer iterations. A cold start
+   * (p = 0) begins either from the cells the predictor leaves packed or from
+   * the solution of the same QP on nested coarsenings of the mesh (Galerkin
+   * A_c = R A R^T with R merging sibling cells), solved coarse to fine.
    */
   template <int dim>
   class ActiveSetSolver : public SolidPressureSolver<dim>
@@ -48,6 +53,18 @@ namespace Sable
                         Patterns::Double(0., 1.),
                         "Complementarity residual at which the outer loop "
                         "stops once the set is unchanged (dimensionless).");
+      prm.declare_entry(
+        "Cold start",
+        "packed cells",
+        Patterns::Selection("packed cells|nested"),
+        "Where a solve from p_s = 0 (the first step, or after the grains "
+        "have all left) starts. packed cells: the first set is every cell "
+        "the predictor leaves within 0.1% of phi_max, which is where p_s > 0 "
+        "in a bed at rest. nested: the QP is first solved on the coarsenings "
+        "of the mesh (sibling cells merged, Galerkin matrices), coarsest "
+        "first, each solution the start of the next finer; on the coarsest "
+        "level from the packed cells. Both give the same p_s; "
+        "doc/performance.md compares their cost.");
     }
 
     void
@@ -57,125 +74,314 @@ namespace Sable
       lin_tol        = prm.get_double("Linear tolerance");
       target         = prm.get_double("Residual target");
       reuse_fraction = prm.get_double("Preconditioner reuse");
+      nested         = prm.get("Cold start") == "nested";
     }
 
     std::string
     describe() const override
     {
-      return "active set (primal-dual, AMG-CG inner solves, distributed)";
+      return std::string("active set (primal-dual, AMG-CG inner solves, "
+                         "distributed") +
+             (nested ? ", nested cold start)" : ")");
     }
 
     QPResult
     solve(const QuadraticProgram<dim>   &qp,
           TrilinosWrappers::MPI::Vector &p) override
     {
-      const auto    &geometry = *qp.geometry;
-      const MPI_Comm comm     = qp.communicator;
-      QPResult       result;
+      QPResult result;
+      Level    fine;
+      fine.matrix       = &qp.matrix;
+      fine.rhs          = qp.rhs;
+      fine.diagonal     = qp.diagonal;
+      fine.volume_scale = qp.volume_scale;
+      fine.cache        = &cache;
+      if (cache.generation != qp.generation)
+        {
+          cache.amg.reset();
+          cache.generation = qp.generation;
+        }
 
-      TrilinosWrappers::MPI::Vector lambda(qp.rhs), rhs(qp.rhs),
-        ghosted(geometry.owned_dofs, geometry.relevant_dofs, comm);
-      std::vector<bool> mask(geometry.cells.size(), false);
-
-      // From a cold start (p = 0) the set would grow by about one cell layer
-      // per iteration; start instead from every cell that the predictor
-      // leaves (nearly) packed, which is where p > 0 in a packed bed.
       const bool cold = p.linfty_norm() == 0;
+      if (cold && nested && !qp.coarsenings.empty())
+        {
+          // Build the coarse levels (Galerkin), solve the coarsest from its
+          // packed cells, and prolong each solution as the next start.
+          std::vector<Level> levels(qp.coarsenings.size());
+          const Level       *finer = &fine;
+          for (unsigned int l = 0; l < levels.size(); ++l)
+            {
+              coarsen(*finer, qp.coarsenings[l], qp.communicator, levels[l]);
+              finer = &levels[l];
+            }
+          std::vector<TrilinosWrappers::MPI::Vector> q(levels.size());
+          for (unsigned int l = levels.size(); l-- > 0;)
+            {
+              q[l].reinit(levels[l].rhs);
+              if (l + 1 < levels.size())
+                levels[l + 1].prolongation.vmult(q[l], q[l + 1]);
+              QPResult coarse;
+              solve_level(
+                levels[l], qp.p_ref, l + 1 == levels.size(), -1, q[l], coarse);
+              result.linear_iterations += coarse.linear_iterations;
+              if (!coarse.note.empty())
+                break;
+            }
+          levels[0].prolongation.vmult(p, q[0]);
+          solve_level(fine, qp.p_ref, false, target, p, result);
+        }
+      else
+        solve_level(fine, qp.p_ref, cold, target, p, result);
 
+      result.residual = residual(fine, qp.p_ref, p);
+      if (!result.converged)
+        result.converged = result.residual <= target;
+      if (!result.converged && result.note.empty())
+        result.note = "active set did not settle in " +
+                      std::to_string(max_outer) + " iterations";
+      return result;
+    }
+
+    void
+    clear_cache() override
+    {
+      cache.amg.reset();
+    }
+
+  private:
+    /** The AMG hierarchy kept between steps on the finest level. */
+    struct AMGCache
+    {
+      std::unique_ptr<TrilinosWrappers::PreconditionAMG> amg;
+      /** The matrix it was built on, and the set (1 where free) it had. */
+      TrilinosWrappers::SparseMatrix matrix;
+      TrilinosWrappers::MPI::Vector  mask;
+      unsigned int                   generation = 0;
+    };
+
+    /** One level of the QP: the fine one or a Galerkin coarsening. */
+    struct Level
+    {
+      const TrilinosWrappers::SparseMatrix *matrix = nullptr;
+      TrilinosWrappers::MPI::Vector         rhs, diagonal, volume_scale;
+      /** The coarse matrix R A R^T (coarse levels own theirs). */
+      TrilinosWrappers::SparseMatrix coarse_matrix;
+      /** From this level to the next finer: R^T, one 1 per fine row. */
+      TrilinosWrappers::SparseMatrix prolongation;
+      /** Where the AMG hierarchy is kept (finest level only). */
+      AMGCache *cache = nullptr;
+    };
+
+    /** The level below @p finer by the merging @p coarsening. */
+    static void
+    coarsen(const Level                                      &finer,
+            const typename QuadraticProgram<dim>::Coarsening &coarsening,
+            const MPI_Comm                                    comm,
+            Level                                            &coarse)
+    {
+      const IndexSet &fine_owned = finer.rhs.locally_owned_elements();
+      TrilinosWrappers::SparsityPattern pattern(fine_owned,
+                                                coarsening.owned,
+                                                comm,
+                                                1);
+      unsigned int                      k = 0;
+      for (const auto i : fine_owned)
+        pattern.add(i, coarsening.aggregate_of[k++]);
+      pattern.compress();
+      coarse.prolongation.reinit(pattern);
+      k = 0;
+      for (const auto i : fine_owned)
+        coarse.prolongation.set(i, coarsening.aggregate_of[k++], 1.);
+      coarse.prolongation.compress(VectorOperation::insert);
+      TrilinosWrappers::SparseMatrix ap;
+      finer.matrix->mmult(ap, coarse.prolongation);
+      coarse.prolongation.Tmmult(coarse.coarse_matrix, ap);
+      coarse.matrix = &coarse.coarse_matrix;
+      coarse.rhs.reinit(coarsening.owned, comm);
+      coarse.volume_scale.reinit(coarse.rhs);
+      coarse.diagonal.reinit(coarse.rhs);
+      coarse.prolongation.Tvmult(coarse.rhs, finer.rhs);
+      coarse.prolongation.Tvmult(coarse.volume_scale, finer.volume_scale);
+      for (const auto i : coarsening.owned)
+        coarse.diagonal[i] = coarse.coarse_matrix.diag_element(i);
+      coarse.diagonal.compress(VectorOperation::insert);
+    }
+
+    /**
+     * The dimensionless complementarity residual
+     * || min(p / p_ref, (A p - b) / (V phi_max)) ||_inf on @p level.
+     */
+    static double
+    residual(const Level                         &level,
+             const double                         p_ref,
+             const TrilinosWrappers::MPI::Vector &p)
+    {
+      TrilinosWrappers::MPI::Vector lambda(level.rhs);
+      level.matrix->vmult(lambda, p);
+      lambda -= level.rhs;
+      double r = 0;
+      for (const auto i : p.locally_owned_elements())
+        r = std::max(r,
+                     std::abs(std::min(p[i] / p_ref,
+                                       lambda[i] / level.volume_scale[i])));
+      return Utilities::MPI::max(r, p.get_mpi_communicator());
+    }
+
+    /**
+     * Into @p m, the matrix of an active-set step: A with the rows and
+     * columns where @p free is 0 replaced by their diagonal (symmetric
+     * positive semidefinite too). Done on the Epetra rows, with the set
+     * imported to the column map for the off-rank columns.
+     */
+    static void
+    mask_matrix(const TrilinosWrappers::SparseMatrix &a,
+                const TrilinosWrappers::MPI::Vector  &free,
+                TrilinosWrappers::SparseMatrix       &m)
+    {
+      m.copy_from(a);
+      auto         &e = const_cast<Epetra_CrsMatrix &>(m.trilinos_matrix());
+      Epetra_Vector column_free(e.ColMap());
+      column_free.Import(*free.trilinos_vector()(0),
+                         Epetra_Import(e.ColMap(), e.RowMap()),
+                         Insert);
+      const Epetra_Vector &row_free = *free.trilinos_vector()(0);
+      for (int r = 0; r < e.NumMyRows(); ++r)
+        {
+          int     n;
+          double *values;
+          int    *columns;
+          e.ExtractMyRowView(r, n, values, columns);
+          const long long global_row = e.GRID64(r);
+          for (int k = 0; k < n; ++k)
+            if (e.GCID64(columns[k]) != global_row &&
+                (row_free[r] < 0.5 || column_free[columns[k]] < 0.5))
+              values[k] = 0;
+        }
+    }
+
+    /**
+     * The outer loop on one level from the start @p p. @p packed: the first
+     * set is the (nearly) packed cells, as on a cold start. @p stop: the
+     * residual at which to stop once the set is unchanged (negative: stop
+     * as soon as it is unchanged, for a coarse level's start).
+     */
+    void
+    solve_level(const Level                   &level,
+                const double                   p_ref,
+                const bool                     packed,
+                const double                   stop,
+                TrilinosWrappers::MPI::Vector &p,
+                QPResult                      &result)
+    {
+      const IndexSet               &owned = level.rhs.locally_owned_elements();
+      const MPI_Comm                comm  = level.rhs.get_mpi_communicator();
+      TrilinosWrappers::MPI::Vector lambda(level.rhs), rhs(level.rhs),
+        free(level.rhs), previous(level.rhs);
+      TrilinosWrappers::SparseMatrix active_matrix;
       for (unsigned int outer = 1; outer <= max_outer; ++outer)
         {
-          qp.matrix.vmult(lambda, p);
-          lambda -= qp.rhs;
-          // The new guess of P, with the ghost entries of the indicator.
-          TrilinosWrappers::MPI::Vector indicator(qp.rhs);
-          for (const auto i : geometry.owned_dofs)
-            indicator[i] =
-              (p[i] - lambda[i] / qp.diagonal[i] > 0 ||
-                   (cold && outer == 1 &&
-                    qp.rhs[i] > -packed_guess * qp.volume_scale[i]) ?
-                 1. :
-                 0.);
-          indicator.compress(VectorOperation::insert);
-          ghosted              = indicator;
-          unsigned int changes = 0;
-          for (unsigned int c = 0; c < geometry.cells.size(); ++c)
+          level.matrix->vmult(lambda, p);
+          lambda -= level.rhs;
+          // The new guess of P. From a cold start the set would grow by
+          // about one cell layer per iteration; begin instead from every
+          // cell that the predictor leaves (nearly) packed.
+          previous             = free;
+          unsigned int changes = 0, n_free = 0;
+          double       largest = 0;
+          for (const auto i : owned)
             {
-              const bool in = ghosted[geometry.cells[c].dof] > 0.5;
-              if (geometry.cells[c].owned && in != mask[c])
-                ++changes;
-              mask[c] = in;
+              const bool in =
+                p[i] - lambda[i] / level.diagonal[i] > 0 ||
+                (packed && outer == 1 &&
+                 level.rhs[i] > -packed_guess * level.volume_scale[i]);
+              free[i] = in ? 1. : 0.;
+              changes += in != (previous[i] > 0.5);
+              n_free += in;
+              if (in)
+                largest =
+                  std::max(largest, static_cast<double>(level.diagonal[i]));
             }
+          free.compress(VectorOperation::insert);
           changes = Utilities::MPI::sum(changes, comm);
+          n_free  = Utilities::MPI::sum(n_free, comm);
+          largest = Utilities::MPI::max(largest, comm);
           if (outer > 1 && changes == 0)
             {
-              result.residual = qp.residual(p);
-              if (result.residual <= target)
+              result.residual = residual(level, p_ref, p);
+              if (result.residual <= stop || stop < 0)
                 {
                   result.converged  = true;
                   result.iterations = outer - 1;
                   break;
                 }
             }
+          if (n_free == 0)
+            {
+              p = 0;
+              continue;
+            }
 
-          qp.assemble_masked(mask, active_matrix);
+          mask_matrix(*level.matrix, free, active_matrix);
           // Solve (s A) p = s b with s = 1 / max diag(A) over the free rows
           // (an empty cell's diagonal is of another scale): the same p, but
           // entries of order one. ML's aggregation and smoothers are not
           // scale invariant: on the raw matrix (entries ~ dt^2 / rho, 1e-12
           // here) AMG-CG needed 84-179 iterations, growing with the mesh;
           // scaled, 16-19 at every size (doc/performance.md).
-          const double largest = qp.largest_diagonal(mask);
-          const double scale   = largest > 0 ? 1. / largest : 1.;
+          const double scale = largest > 0 ? 1. / largest : 1.;
           active_matrix *= scale;
-          unsigned int n_active = 0;
-          for (unsigned int c = 0; c < geometry.cells.size(); ++c)
-            if (geometry.cells[c].owned)
-              {
-                const auto i = geometry.cells[c].dof;
-                rhs[i]       = mask[c] ? scale * qp.rhs[i] : 0.;
-                n_active += mask[c];
-              }
+          for (const auto i : owned)
+            rhs[i] = free[i] > 0.5 ? scale * level.rhs[i] : 0.;
           rhs.compress(VectorOperation::insert);
-          n_active = Utilities::MPI::sum(n_active, comm);
-          if (n_active == 0)
-            {
-              p = 0;
-              continue;
-            }
+
           // Reuse the AMG hierarchy while the set changes in few cells (it
           // stays a good preconditioner of the nearby matrix); rebuild it on
           // a new mesh, a larger change, or when CG fails with it.
-          unsigned int changed_since_setup = 0;
-          if (amg && amg_generation == qp.generation)
-            for (unsigned int c = 0; c < geometry.cells.size(); ++c)
-              changed_since_setup +=
-                geometry.cells[c].owned && mask[c] != amg_mask[c];
-          changed_since_setup = Utilities::MPI::sum(changed_since_setup, comm);
-          const bool reuse =
-            amg && amg_generation == qp.generation &&
-            changed_since_setup <= reuse_fraction * qp.rhs.size();
+          std::unique_ptr<TrilinosWrappers::PreconditionAMG> local_amg;
+          AMGCache *const                                    c = level.cache;
+          bool                                               reuse = false;
+          if (c && c->amg)
+            {
+              unsigned int differ = 0;
+              for (const auto i : owned)
+                differ += (free[i] > 0.5) != (c->mask[i] > 0.5);
+              reuse = Utilities::MPI::sum(differ, comm) <=
+                      reuse_fraction * level.rhs.size();
+            }
           bool solved = false;
           for (unsigned int attempt = 0; attempt < 2 && !solved; ++attempt)
             {
               if (!reuse || attempt > 0)
                 {
-                  amg_matrix.copy_from(active_matrix);
-                  amg = std::make_unique<TrilinosWrappers::PreconditionAMG>();
                   TrilinosWrappers::PreconditionAMG::AdditionalData data;
                   data.elliptic = true;
-                  amg->initialize(amg_matrix, data);
-                  amg_mask       = mask;
-                  amg_generation = qp.generation;
-                  ++setups;
+                  if (c)
+                    {
+                      c->matrix.copy_from(active_matrix);
+                      c->amg =
+                        std::make_unique<TrilinosWrappers::PreconditionAMG>();
+                      c->amg->initialize(c->matrix, data);
+                      c->mask = free;
+                      ++setups;
+                    }
+                  else
+                    {
+                      local_amg =
+                        std::make_unique<TrilinosWrappers::PreconditionAMG>();
+                      local_amg->initialize(active_matrix, data);
+                    }
                 }
+              const TrilinosWrappers::PreconditionAMG &amg =
+                c ? *c->amg : *local_amg;
               SolverControl                           control(2000,
                                     std::max(lin_tol * rhs.l2_norm(), 1e-300));
               SolverCG<TrilinosWrappers::MPI::Vector> cg(control);
               const TrilinosWrappers::MPI::Vector     start(p);
               try
                 {
-                  cg.solve(active_matrix, p, rhs, *amg);
+                  cg.solve(active_matrix, p, rhs, amg);
                   solved = true;
+                  result.linear_iterations += control.last_step();
                 }
               catch (const std::exception &)
                 {
@@ -189,40 +395,21 @@ namespace Sable
               result.note = "inner CG did not converge";
               break;
             }
-          for (const auto i : geometry.owned_dofs)
+          for (const auto i : owned)
             p[i] = std::max(static_cast<double>(p[i]), 0.);
           p.compress(VectorOperation::insert);
           result.iterations = outer;
         }
-      result.residual = qp.residual(p);
-      if (!result.converged)
-        result.converged = result.residual <= target;
-      if (!result.converged && result.note.empty())
-        result.note = "active set did not settle in " +
-                      std::to_string(max_outer) + " iterations";
-      return result;
     }
 
-    void
-    clear_cache() override
-    {
-      amg.reset();
-      amg_mask.clear();
-    }
-
-  private:
     unsigned int max_outer = 50;
     /** phi~ >= phi_max (1 - this) counts as packed for a cold start. */
-    static constexpr double        packed_guess = 1e-3;
-    double                         lin_tol      = 1e-12;
-    double                         target       = 1e-10;
-    TrilinosWrappers::SparseMatrix active_matrix;
-    double                         reuse_fraction = 0.02;
-    /** The AMG hierarchy, the matrix it was built on, and for which set. */
-    std::unique_ptr<TrilinosWrappers::PreconditionAMG> amg;
-    TrilinosWrappers::SparseMatrix                     amg_matrix;
-    std::vector<bool>                                  amg_mask;
-    unsigned int                                       amg_generation = 0;
+    static constexpr double packed_guess   = 1e-3;
+    double                  lin_tol        = 1e-12;
+    double                  target         = 1e-10;
+    double                  reuse_fraction = 0.02;
+    bool                    nested         = false;
+    AMGCache                cache;
 
   public:
     /** Number of AMG set-ups so far (for the benchmark). */

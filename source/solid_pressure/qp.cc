@@ -3,6 +3,8 @@
 
 #include <sable/solid_pressure/qp.h>
 
+#include <map>
+
 namespace Sable
 {
   using namespace dealii;
@@ -21,6 +23,74 @@ namespace Sable
     rhs.reinit(geometry->owned_dofs, communicator);
     volume_scale.reinit(geometry->owned_dofs, communicator);
     diagonal.reinit(geometry->owned_dofs, communicator);
+    make_coarsenings(dof_handler);
+  }
+
+  template <int dim>
+  void
+  QuadraticProgram<dim>::make_coarsenings(const DoFHandler<dim> &dof_handler)
+  {
+    coarsenings.clear();
+    const IndexSet &owned_dofs = geometry->owned_dofs;
+    // Each owned cell, and its index on the current level (global).
+    std::vector<typename Triangulation<dim>::cell_iterator> cells(
+      owned_dofs.n_elements());
+    std::vector<types::global_dof_index> index(owned_dofs.n_elements());
+    std::vector<types::global_dof_index> dof(1);
+    for (const auto &cell : dof_handler.active_cell_iterators())
+      if (cell->is_locally_owned())
+        {
+          cell->get_dof_indices(dof);
+          const auto k = owned_dofs.index_within_set(dof[0]);
+          cells[k]     = cell;
+          index[k]     = dof[0];
+        }
+    const IndexSet *finer = &owned_dofs;
+    for (unsigned int up = 1;; ++up)
+      {
+        // Number the ancestors `up` generations above the cells (or their
+        // coarse cell) on this rank, then offset by the lower ranks.
+        std::map<std::pair<int, int>, types::global_dof_index> number;
+        std::vector<types::global_dof_index> local(cells.size());
+        for (unsigned int k = 0; k < cells.size(); ++k)
+          {
+            auto ancestor = cells[k];
+            for (unsigned int i = 0; i < up && ancestor->level() > 0; ++i)
+              ancestor = ancestor->parent();
+            local[k] =
+              number
+                .emplace(std::make_pair(ancestor->level(), ancestor->index()),
+                         number.size())
+                .first->second;
+          }
+        const types::global_dof_index n_local = number.size();
+        types::global_dof_index       offset  = 0;
+        MPI_Exscan(
+          &n_local,
+          &offset,
+          1,
+          Utilities::MPI::mpi_type_id_for_type<types::global_dof_index>,
+          MPI_SUM,
+          communicator);
+        if (Utilities::MPI::this_mpi_process(communicator) == 0)
+          offset = 0;
+        const auto n_global = Utilities::MPI::sum(n_local, communicator);
+        // Stop where merging no longer shrinks the problem (the coarse mesh).
+        if (3 * n_global > 2 * finer->size())
+          break;
+        Coarsening level;
+        level.owned.set_size(n_global);
+        level.owned.add_range(offset, offset + n_local);
+        level.aggregate_of.resize(finer->n_elements());
+        for (unsigned int k = 0; k < cells.size(); ++k)
+          {
+            level.aggregate_of[finer->index_within_set(index[k])] =
+              offset + local[k];
+            index[k] = offset + local[k];
+          }
+        coarsenings.push_back(std::move(level));
+        finer = &coarsenings.back().owned;
+      }
   }
 
   template <int dim>

@@ -80,7 +80,30 @@ namespace Sable
     /** Incremented by every reinit(): solvers drop what they keep per mesh. */
     unsigned int generation = 0;
 
+    /**
+     * One level of the nested coarsenings of the cells that a coarse-to-fine
+     * start solves on: level l + 1 merges the owned entries of level l
+     * (level 0: the cells) whose cells share an ancestor one generation
+     * further up, so level 1 joins siblings, level 2 the cells of one
+     * grandparent, and so on to the coarse mesh. Aggregates never straddle
+     * ranks.
+     */
+    struct Coarsening
+    {
+      /** The owned aggregates of this level, globally numbered. */
+      dealii::IndexSet owned;
+      /** For each owned entry of the finer level, in order, its aggregate. */
+      std::vector<dealii::types::global_dof_index> aggregate_of;
+    };
+
+    /** The coarsenings from the finest (index 0: the cells' aggregates). */
+    std::vector<Coarsening> coarsenings;
+
   private:
+    /** Build the coarsenings of the cells of @p dof_handler. */
+    void
+    make_coarsenings(const dealii::DoFHandler<dim> &dof_handler);
+
     void
     fill(const std::vector<bool>                *mask,
          dealii::TrilinosWrappers::SparseMatrix &m) const;
@@ -95,8 +118,10 @@ namespace Sable
   struct QPResult
   {
     unsigned int iterations = 0;
-    double       residual   = 0;
-    bool         converged  = false;
+    /** Inner linear-solver iterations summed over the outer ones (CG). */
+    unsigned int linear_iterations = 0;
+    double       residual          = 0;
+    bool         converged         = false;
     /** What the solver did beyond the obvious (polishing, a fallback). */
     std::string note;
   };
