@@ -241,29 +241,24 @@ namespace
     // The floor: one AMG-CG solve with A on the set where p > 0 (the other
     // rows and columns replaced by their diagonal, as the active-set
     // solver's last iteration sees it).
-    std::vector<bool> mask(geometry.cells.size(), false);
-    {
-      TrilinosWrappers::MPI::Vector ghosted(geometry.owned_dofs,
-                                            geometry.relevant_dofs,
-                                            comm);
-      ghosted = p;
-      for (unsigned int c = 0; c < geometry.cells.size(); ++c)
-        mask[c] = ghosted[geometry.cells[c].dof] > 0;
-    }
     TrilinosWrappers::SparseMatrix masked;
-    TrilinosWrappers::MPI::Vector  x(qp.rhs), rhs(qp.rhs), raw_rhs(qp.rhs);
-    for (unsigned int c = 0; c < geometry.cells.size(); ++c)
-      if (geometry.cells[c].owned)
-        raw_rhs[geometry.cells[c].dof] =
-          mask[c] ? qp.rhs[geometry.cells[c].dof] : 0.;
-    raw_rhs.compress(VectorOperation::insert);
+    TrilinosWrappers::MPI::Vector  x(qp.rhs), rhs(qp.rhs), free(qp.rhs);
+    double                         largest = 0;
+    for (const auto i : geometry.owned_dofs)
+      {
+        free[i] = p[i] > 0 ? 1. : 0.;
+        rhs[i]  = p[i] > 0 ? qp.rhs[i] : 0.;
+        if (p[i] > 0)
+          largest = std::max(largest, static_cast<double>(qp.diagonal[i]));
+      }
+    free.compress(VectorOperation::insert);
+    rhs.compress(VectorOperation::insert);
+    // Scaled to entries of order one, as the active-set solver does.
+    const double scale = 1. / Utilities::MPI::max(largest, comm);
+    rhs *= scale;
     const double                      t_assemble = timed(world, r, [&] {
-      qp.assemble_masked(mask, masked);
-      // Scaled to entries of order one, as the active-set solver does.
-      const double scale = 1. / qp.largest_diagonal(mask);
+      mask_matrix(qp.matrix, free, masked);
       masked *= scale;
-      rhs = raw_rhs;
-      rhs *= scale;
     });
     TrilinosWrappers::PreconditionAMG amg;
     const double                      t_setup       = timed(world, r, [&] {

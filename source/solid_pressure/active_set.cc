@@ -5,9 +5,6 @@
 
 #include <sable/solid_pressure/solver.h>
 
-#include <Epetra_CrsMatrix.h>
-#include <Epetra_Import.h>
-#include <Epetra_Vector.h>
 #include <memory>
 
 namespace Sable
@@ -225,38 +222,6 @@ namespace Sable
                      std::abs(std::min(p[i] / p_ref,
                                        lambda[i] / level.volume_scale[i])));
       return Utilities::MPI::max(r, p.get_mpi_communicator());
-    }
-
-    /**
-     * Into @p m, the matrix of an active-set step: A with the rows and
-     * columns where @p free is 0 replaced by their diagonal (symmetric
-     * positive semidefinite too). Done on the Epetra rows, with the set
-     * imported to the column map for the off-rank columns.
-     */
-    static void
-    mask_matrix(const TrilinosWrappers::SparseMatrix &a,
-                const TrilinosWrappers::MPI::Vector  &free,
-                TrilinosWrappers::SparseMatrix       &m)
-    {
-      m.copy_from(a);
-      auto         &e = const_cast<Epetra_CrsMatrix &>(m.trilinos_matrix());
-      Epetra_Vector column_free(e.ColMap());
-      column_free.Import(*free.trilinos_vector()(0),
-                         Epetra_Import(e.ColMap(), e.RowMap()),
-                         Insert);
-      const Epetra_Vector &row_free = *free.trilinos_vector()(0);
-      for (int r = 0; r < e.NumMyRows(); ++r)
-        {
-          int     n;
-          double *values;
-          int    *columns;
-          e.ExtractMyRowView(r, n, values, columns);
-          const long long global_row = e.GRID64(r);
-          for (int k = 0; k < n; ++k)
-            if (e.GCID64(columns[k]) != global_row &&
-                (row_free[r] < 0.5 || column_free[columns[k]] < 0.5))
-              values[k] = 0;
-        }
     }
 
     /**

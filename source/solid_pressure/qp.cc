@@ -3,7 +3,11 @@
 
 #include <sable/solid_pressure/qp.h>
 
+#include <Epetra_CrsMatrix.h>
+#include <Epetra_Import.h>
+#include <Epetra_Vector.h>
 #include <map>
+#include <vector>
 
 namespace Sable
 {
@@ -95,12 +99,10 @@ namespace Sable
 
   template <int dim>
   void
-  QuadraticProgram<dim>::fill(const std::vector<bool>        *mask,
-                              TrilinosWrappers::SparseMatrix &m) const
+  QuadraticProgram<dim>::fill(TrilinosWrappers::SparseMatrix &m) const
   {
     const auto &cells = geometry->cells;
     m                 = 0;
-    auto free = [&](const unsigned int c) { return !mask || (*mask)[c]; };
 
     std::vector<double> diag(cells.size(), 0.);
     for (unsigned int i = 0; i < geometry->interior_faces.size(); ++i)
@@ -111,8 +113,6 @@ namespace Sable
           continue;
         diag[f.a] += T;
         diag[f.b] += T;
-        if (!free(f.a) || !free(f.b))
-          continue;
         if (cells[f.a].owned)
           m.add(cells[f.a].dof, cells[f.b].dof, -T);
         if (cells[f.b].owned)
@@ -133,24 +133,11 @@ namespace Sable
   }
 
   template <int dim>
-  double
-  QuadraticProgram<dim>::largest_diagonal(const std::vector<bool> &mask) const
-  {
-    double largest = 0;
-    for (unsigned int c = 0; c < geometry->cells.size(); ++c)
-      if (geometry->cells[c].owned && mask[c])
-        largest =
-          std::max(largest,
-                   static_cast<double>(diagonal[geometry->cells[c].dof]));
-    return Utilities::MPI::max(largest, communicator);
-  }
-
-  template <int dim>
   void
   QuadraticProgram<dim>::assemble(const PressureSystem<dim> &system_)
   {
     system = &system_;
-    fill(nullptr, matrix);
+    fill(matrix);
     for (const auto &c : geometry->cells)
       if (c.owned)
         {
@@ -163,15 +150,59 @@ namespace Sable
     diagonal.compress(VectorOperation::insert);
   }
 
-  template <int dim>
+  // On the Epetra rows, with the set imported to the column map for the
+  // off-rank columns; the pattern is rebuilt, the maps stay (so an AMG
+  // hierarchy built for another set still applies).
   void
-  QuadraticProgram<dim>::assemble_masked(
-    const std::vector<bool>        &mask,
-    TrilinosWrappers::SparseMatrix &m) const
+  mask_matrix(const TrilinosWrappers::SparseMatrix &a,
+              const TrilinosWrappers::MPI::Vector  &free,
+              TrilinosWrappers::SparseMatrix       &m)
   {
-    // Always from the current sparsity: the mesh may have changed.
-    m.reinit(sparsity);
-    fill(&mask, m);
+    const Epetra_CrsMatrix &e = a.trilinos_matrix();
+    Epetra_Vector           column_free(e.ColMap());
+    column_free.Import(*free.trilinos_vector()(0),
+                       Epetra_Import(e.ColMap(), e.RowMap()),
+                       Insert);
+    const Epetra_Vector &row_free = *free.trilinos_vector()(0);
+    std::vector<int>     lengths(e.NumMyRows());
+    std::vector<int>     kept_columns;
+    std::vector<double>  kept_values;
+    for (int r = 0; r < e.NumMyRows(); ++r)
+      {
+        int     n;
+        double *values;
+        int    *columns;
+        e.ExtractMyRowView(r, n, values, columns);
+        lengths[r] = 1;
+        if (row_free[r] > 0.5)
+          for (int k = 0; k < n; ++k)
+            lengths[r] += column_free[columns[k]] > 0.5 &&
+                          e.GCID64(columns[k]) != e.GRID64(r);
+      }
+    Epetra_CrsMatrix masked(Copy, e.RowMap(), e.ColMap(), lengths.data(), true);
+    for (int r = 0; r < e.NumMyRows(); ++r)
+      {
+        int     n;
+        double *values;
+        int    *columns;
+        e.ExtractMyRowView(r, n, values, columns);
+        kept_columns.clear();
+        kept_values.clear();
+        const long long global_row = e.GRID64(r);
+        for (int k = 0; k < n; ++k)
+          if (e.GCID64(columns[k]) == global_row ||
+              (row_free[r] > 0.5 && column_free[columns[k]] > 0.5))
+            {
+              kept_columns.push_back(columns[k]);
+              kept_values.push_back(values[k]);
+            }
+        masked.InsertMyValues(r,
+                              kept_columns.size(),
+                              kept_values.data(),
+                              kept_columns.data());
+      }
+    masked.FillComplete(e.DomainMap(), e.RangeMap());
+    m.reinit(masked, true);
   }
 
   template <int dim>

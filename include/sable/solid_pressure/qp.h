@@ -34,15 +34,6 @@ namespace Sable
     assemble(const PressureSystem<dim> &system);
 
     /**
-     * Assemble into @p m the matrix of an active-set step: A with the rows
-     * and columns of the cells where @p mask is false (one entry per local
-     * cell) replaced by their diagonal. Symmetric positive semidefinite too.
-     */
-    void
-    assemble_masked(const std::vector<bool>                &mask,
-                    dealii::TrilinosWrappers::SparseMatrix &m) const;
-
-    /**
      * The dimensionless complementarity residual
      * || min(p / p_ref, (A p - b) / (V phi_max)) ||_inf over all ranks.
      */
@@ -55,15 +46,7 @@ namespace Sable
     dealii::TrilinosWrappers::MPI::Vector rhs;
     /** V phi_max per cell: the scale of A p - b. */
     dealii::TrilinosWrappers::MPI::Vector volume_scale;
-    /**
-     * The largest diagonal entry of A over the cells where @p mask is set
-     * (all ranks), or 0: the scale that brings the masked system to entries
-     * of order one (see the active-set solver).
-     */
-    double
-    largest_diagonal(const std::vector<bool> &mask) const;
-
-    /** The diagonal of A (from the last unmasked assembly). */
+    /** The diagonal of A. */
     dealii::TrilinosWrappers::MPI::Vector diagonal;
 
     /** p_ref = phi_max rho_s |g| H, in Pa. */
@@ -105,12 +88,24 @@ namespace Sable
     make_coarsenings(const dealii::DoFHandler<dim> &dof_handler);
 
     void
-    fill(const std::vector<bool>                *mask,
-         dealii::TrilinosWrappers::SparseMatrix &m) const;
+    fill(dealii::TrilinosWrappers::SparseMatrix &m) const;
 
     dealii::TrilinosWrappers::SparsityPattern sparsity;
     const PressureSystem<dim>                *system = nullptr;
   };
+
+  /**
+   * Into @p m, the matrix of an active-set step: @p a with the rows and
+   * columns where @p free (owned entries, 1 or 0) is 0 replaced by their
+   * diagonal, symmetric positive semidefinite like @p a. Only the kept
+   * entries are stored, so a row outside the set costs one entry, not a
+   * stencil, in every product and smoother sweep: the work follows the
+   * grains, which the partition balances, rather than the cells.
+   */
+  void
+  mask_matrix(const dealii::TrilinosWrappers::SparseMatrix &a,
+              const dealii::TrilinosWrappers::MPI::Vector  &free,
+              dealii::TrilinosWrappers::SparseMatrix       &m);
 
   /**
    * The result of one QP solve, as the statistics report it.
