@@ -9,7 +9,8 @@ steps from its initial condition (the drum from rest with its wall turning,
 so friction, the moving wall and the QP all act); the table gives the mean
 wall time per step of transport, QP, friction and fluid from statistics.csv
 (time_transport, time_qp, time_friction, time_fluid; the first 5 steps, with AMG set-ups
-on a cold start, left out), the QP and friction iterations per step, the
+on a cold start, left out), the QP's outer and CG iterations and the friction's passes and CG
+iterations per step, the
 largest resident set of a rank, and the speed-up from 1 to 2 ranks.
 """
 import argparse
@@ -63,6 +64,7 @@ def run(sable, prm, level, ranks, steps, extra):
                 transport=mean("time_transport"), qp=mean("time_qp"),
                 friction=mean("time_friction"),
                 qp_it=mean("qp_iterations"),
+                qp_cg=mean("qp_linear_iterations"),
                 fr_it=mean("friction_cg_iterations"),
                 passes=mean("friction_iterations"), peak=peak_mb,
                 fluid=mean("time_fluid"), fluid_it=mean("fluid_iterations"))
@@ -76,7 +78,7 @@ def main():
     ap.add_argument("--max-cells", type=int, default=300000)
     a = ap.parse_args()
     sable = os.path.abspath(a.sable)
-    print("| case | cells | ranks | transport | QP (outer it) | friction "
+    print("| case | cells | ranks | transport | QP (outer it, CG it) | friction "
           "(passes, CG it) | fluid (FGMRES it) | total | speed-up 1 -> 2 | "
           "peak MB per rank |")
     print("|---|---|---|---|---|---|---|---|---|---|")
@@ -92,7 +94,7 @@ def main():
                 speedup = f"{one / total:.2f}" if ranks == 2 else ""
                 print(f"| {name} | {m['cells']} | {ranks} | "
                       f"{m['transport']:.3g} | {m['qp']:.3g} "
-                      f"({m['qp_it']:.1f}) | {m['friction']:.3g} "
+                      f"({m['qp_it']:.1f}, {m['qp_cg']:.0f}) | {m['friction']:.3g} "
                       f"({m['passes']:.1f}, {m['fr_it']:.0f}) | "
                       f"{m['fluid']:.3g} ({m['fluid_it']:.0f}) | {total:.3g} | "
                       f"{speedup} | {m['peak']:.0f} |", flush=True)

@@ -59,7 +59,7 @@ namespace
   struct Options
   {
     unsigned int dim = 2, max_n = 1024, ipopt_max = 256, cold_max = 256;
-    unsigned int weight = 10, repeat = 3;
+    unsigned int weight = 2, repeat = 3;
     bool         independent = false;
     /** box, or disc: the 2D drum's mesh (hyper_ball, R = 0.1 m). */
     std::string geometry = "box";

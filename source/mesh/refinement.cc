@@ -177,12 +177,16 @@ namespace Sable
                       Patterns::Double(0.),
                       "Cells whose indicator is below this are coarsened.");
     prm.declare_entry("Grain cell weight",
-                      "10",
+                      "2",
                       Patterns::Integer(1, 1000),
                       "For the partition between MPI ranks: a cell that "
-                      "holds grains counts as this many empty cells (an "
-                      "empty cell skips the QP and friction work). 1: "
-                      "balance the number of cells.");
+                      "holds grains counts as this many empty cells. An "
+                      "empty cell costs one matrix entry instead of a "
+                      "stencil in the QP, but its share of vector work, "
+                      "transport and friction rows stays; 2 was fastest on "
+                      "2 ranks for the packed bed and the drum "
+                      "(doc/performance.md). 1: balance the number of "
+                      "cells.");
     prm.declare_entry("Criteria",
                       "free surface",
                       Patterns::MultipleSelection(Registry::names()),
