@@ -184,35 +184,33 @@ namespace
     const auto                    within = [&](const unsigned int side) {
       return n_cells <= std::pow(side, dim);
     };
+    // A cold solve with a fresh solver (nothing cached, as after a mesh
+    // change) from the given start.
+    const auto time_cold = [&](const std::string &start, QPResult &result) {
+      prm.enter_subsection("Solid pressure");
+      prm.enter_subsection("Active set");
+      prm.set("Cold start", start);
+      prm.leave_subsection();
+      prm.leave_subsection();
+      const double t = timed(
+        world,
+        r,
+        [&] { p = 0; },
+        [&] {
+          auto solver = create_solid_pressure_solver<dim>(prm, "active set");
+          result      = solver->solve(qp, p);
+        });
+      prm.enter_subsection("Solid pressure");
+      prm.enter_subsection("Active set");
+      prm.set("Cold start", "packed cells");
+      prm.leave_subsection();
+      prm.leave_subsection();
+      return t;
+    };
     if (within(opt.cold_max))
       {
-        t_cold = timed(
-          world,
-          r,
-          [&] { p = 0; },
-          [&] {
-            // A fresh solver: nothing cached, as after a mesh change.
-            auto active = create_solid_pressure_solver<dim>(prm, "active set");
-            cold        = active->solve(qp, p);
-          });
-        prm.enter_subsection("Solid pressure");
-        prm.enter_subsection("Active set");
-        prm.set("Cold start", "nested");
-        prm.leave_subsection();
-        prm.leave_subsection();
-        t_nested = timed(
-          world,
-          r,
-          [&] { p = 0; },
-          [&] {
-            auto active = create_solid_pressure_solver<dim>(prm, "active set");
-            nested      = active->solve(qp, p);
-          });
-        prm.enter_subsection("Solid pressure");
-        prm.enter_subsection("Active set");
-        prm.set("Cold start", "packed cells");
-        prm.leave_subsection();
-        prm.leave_subsection();
+        t_cold   = time_cold("packed cells", cold);
+        t_nested = time_cold("nested", nested);
       }
     auto active = create_solid_pressure_solver<dim>(prm, "active set");
     p           = 0;
