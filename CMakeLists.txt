@@ -30,6 +30,7 @@ find_library(IPOPT_LIBRARY NAMES ipopt HINTS ${IPOPT_LIBRARY_DIRS} REQUIRED)
 set(SABLE_SOURCES
   source/core/parameters.cc
   source/core/statistics.cc
+  source/core/linear_algebra.cc
   source/mesh/geometry.cc
   source/mesh/box.cc
   source/mesh/drum.cc

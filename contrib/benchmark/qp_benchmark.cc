@@ -175,6 +175,15 @@ namespace
       granular.predict(geometry, exchange, state, dt, system);
     });
     qp.assemble(system);
+    // The first step's QP, kept: before each timed warm solve the solver
+    // solves it again, so that every repetition starts with the AMG
+    // hierarchy a running simulation has (the one of the last step's set).
+    QuadraticProgram<dim> first;
+    first.communicator = comm;
+    first.p_ref        = qp.p_ref;
+    first.phi_max      = qp.phi_max;
+    first.reinit(dof_handler, geometry);
+    first.assemble(system);
 
     ParameterHandler prm;
     SolidPressureParameters::declare_parameters(prm);
@@ -234,7 +243,16 @@ namespace
     QPResult                            warm;
     const TrilinosWrappers::MPI::Vector p_start(p);
     const double                        t_warm = timed(
-      world, r, [&] { p = p_start; }, [&] { warm = active->solve(qp, p); });
+      world,
+      r,
+      [&] {
+        active->clear_cache();
+        TrilinosWrappers::MPI::Vector q(first.rhs);
+        q = 0;
+        active->solve(first, q);
+        p = p_start;
+      },
+      [&] { warm = active->solve(qp, p); });
 
     // The floor: one AMG-CG solve with A on the set where p > 0 (the other
     // rows and columns replaced by their diagonal, as the active-set

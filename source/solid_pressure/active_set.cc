@@ -108,11 +108,16 @@ namespace Sable
           const Level       *finer = &fine;
           for (unsigned int l = 0; l < levels.size(); ++l)
             {
-              coarsen(*finer, qp.coarsenings[l], qp.communicator, levels[l]);
+              coarsen(*finer,
+                      qp.coarsenings[l],
+                      qp.communicator,
+                      qp.p_ref,
+                      levels[l]);
               finer = &levels[l];
             }
           std::vector<TrilinosWrappers::MPI::Vector> q(levels.size());
-          for (unsigned int l = levels.size(); l-- > 0;)
+          bool                                       failed = false;
+          for (unsigned int l = levels.size(); l-- > 0 && !failed;)
             {
               q[l].reinit(levels[l].rhs);
               if (l + 1 < levels.size())
@@ -121,11 +126,16 @@ namespace Sable
               solve_level(
                 levels[l], qp.p_ref, l + 1 == levels.size(), -1, q[l], coarse);
               result.linear_iterations += coarse.linear_iterations;
-              if (!coarse.note.empty())
-                break;
+              failed = !coarse.note.empty();
             }
-          levels[0].prolongation.vmult(p, q[0]);
-          solve_level(fine, qp.p_ref, false, target, p, result);
+          // A coarse level that fails (its CG, or no settled set) only costs
+          // the start: the fine level then begins from the packed cells, as
+          // it does when the coarse answer is zero.
+          if (failed)
+            p = 0;
+          else
+            levels[0].prolongation.vmult(p, q[0]);
+          solve_level(fine, qp.p_ref, p.linfty_norm() == 0, target, p, result);
         }
       else
         solve_level(fine, qp.p_ref, cold, target, p, result);
@@ -174,6 +184,7 @@ namespace Sable
     coarsen(const Level                                      &finer,
             const typename QuadraticProgram<dim>::Coarsening &coarsening,
             const MPI_Comm                                    comm,
+            const double                                      p_ref,
             Level                                            &coarse)
     {
       const IndexSet &fine_owned = finer.rhs.locally_owned_elements();
@@ -199,6 +210,20 @@ namespace Sable
       coarse.diagonal.reinit(coarse.rhs);
       coarse.prolongation.Tvmult(coarse.rhs, finer.rhs);
       coarse.prolongation.Tvmult(coarse.volume_scale, finer.volume_scale);
+      // An aggregate without coupling to the rest (a clump of grains in its
+      // empty halo, away from walls) has 1^T A 1 = 0 up to round-off: give
+      // it the diagonal of an isolated cell, as the fine assembly does.
+      TrilinosWrappers::MPI::Vector members(coarse.rhs);
+      coarse.prolongation.Tvmult(members, finer.diagonal);
+      bool degenerate = false;
+      for (const auto i : coarsening.owned)
+        if (coarse.coarse_matrix.diag_element(i) <= 1e-10 * members[i])
+          {
+            coarse.coarse_matrix.set(i, i, coarse.volume_scale[i] / p_ref);
+            degenerate = true;
+          }
+      if (Utilities::MPI::logical_or(degenerate, comm))
+        coarse.coarse_matrix.compress(VectorOperation::insert);
       for (const auto i : coarsening.owned)
         coarse.diagonal[i] = coarse.coarse_matrix.diag_element(i);
       coarse.diagonal.compress(VectorOperation::insert);
@@ -322,6 +347,9 @@ namespace Sable
                   data.elliptic = true;
                   if (c)
                     {
+                      // The old hierarchy refers to the old matrix, which
+                      // copy_from frees when the pattern differs.
+                      c->amg.reset();
                       c->matrix.copy_from(active_matrix);
                       c->amg =
                         std::make_unique<TrilinosWrappers::PreconditionAMG>();

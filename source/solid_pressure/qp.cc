@@ -3,9 +3,6 @@
 
 #include <sable/solid_pressure/qp.h>
 
-#include <Epetra_CrsMatrix.h>
-#include <Epetra_Import.h>
-#include <Epetra_Vector.h>
 #include <map>
 #include <vector>
 
@@ -148,61 +145,6 @@ namespace Sable
     rhs.compress(VectorOperation::insert);
     volume_scale.compress(VectorOperation::insert);
     diagonal.compress(VectorOperation::insert);
-  }
-
-  // On the Epetra rows, with the set imported to the column map for the
-  // off-rank columns; the pattern is rebuilt, the maps stay (so an AMG
-  // hierarchy built for another set still applies).
-  void
-  mask_matrix(const TrilinosWrappers::SparseMatrix &a,
-              const TrilinosWrappers::MPI::Vector  &free,
-              TrilinosWrappers::SparseMatrix       &m)
-  {
-    const Epetra_CrsMatrix &e = a.trilinos_matrix();
-    Epetra_Vector           column_free(e.ColMap());
-    column_free.Import(*free.trilinos_vector()(0),
-                       Epetra_Import(e.ColMap(), e.RowMap()),
-                       Insert);
-    const Epetra_Vector &row_free = *free.trilinos_vector()(0);
-    std::vector<int>     lengths(e.NumMyRows());
-    std::vector<int>     kept_columns;
-    std::vector<double>  kept_values;
-    for (int r = 0; r < e.NumMyRows(); ++r)
-      {
-        int     n;
-        double *values;
-        int    *columns;
-        e.ExtractMyRowView(r, n, values, columns);
-        lengths[r] = 1;
-        if (row_free[r] > 0.5)
-          for (int k = 0; k < n; ++k)
-            lengths[r] += column_free[columns[k]] > 0.5 &&
-                          e.GCID64(columns[k]) != e.GRID64(r);
-      }
-    Epetra_CrsMatrix masked(Copy, e.RowMap(), e.ColMap(), lengths.data(), true);
-    for (int r = 0; r < e.NumMyRows(); ++r)
-      {
-        int     n;
-        double *values;
-        int    *columns;
-        e.ExtractMyRowView(r, n, values, columns);
-        kept_columns.clear();
-        kept_values.clear();
-        const long long global_row = e.GRID64(r);
-        for (int k = 0; k < n; ++k)
-          if (e.GCID64(columns[k]) == global_row ||
-              (row_free[r] > 0.5 && column_free[columns[k]] > 0.5))
-            {
-              kept_columns.push_back(columns[k]);
-              kept_values.push_back(values[k]);
-            }
-        masked.InsertMyValues(r,
-                              kept_columns.size(),
-                              kept_values.data(),
-                              kept_columns.data());
-      }
-    masked.FillComplete(e.DomainMap(), e.RangeMap());
-    m.reinit(masked, true);
   }
 
   template <int dim>

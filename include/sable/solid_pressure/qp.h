@@ -6,6 +6,7 @@
 #include <deal.II/lac/trilinos_sparsity_pattern.h>
 #include <deal.II/lac/trilinos_vector.h>
 
+#include <sable/core/linear_algebra.h>
 #include <sable/granular/granular_solver.h>
 #include <sable/mesh/finite_volume_geometry.h>
 
@@ -68,8 +69,9 @@ namespace Sable
      * start solves on: level l + 1 merges the owned entries of level l
      * (level 0: the cells) whose cells share an ancestor one generation
      * further up, so level 1 joins siblings, level 2 the cells of one
-     * grandparent, and so on to the coarse mesh. Aggregates never straddle
-     * ranks.
+     * grandparent on a uniform mesh, and so on to the coarse mesh (on an
+     * adaptive mesh the generations count from each cell, so an aggregate
+     * may join cells of different sizes). Aggregates never straddle ranks.
      */
     struct Coarsening
     {
@@ -93,19 +95,6 @@ namespace Sable
     dealii::TrilinosWrappers::SparsityPattern sparsity;
     const PressureSystem<dim>                *system = nullptr;
   };
-
-  /**
-   * Into @p m, the matrix of an active-set step: @p a with the rows and
-   * columns where @p free (owned entries, 1 or 0) is 0 replaced by their
-   * diagonal, symmetric positive semidefinite like @p a. Only the kept
-   * entries are stored, so a row outside the set costs one entry, not a
-   * stencil, in every product and smoother sweep: the work follows the
-   * grains, which the partition balances, rather than the cells.
-   */
-  void
-  mask_matrix(const dealii::TrilinosWrappers::SparseMatrix &a,
-              const dealii::TrilinosWrappers::MPI::Vector  &free,
-              dealii::TrilinosWrappers::SparseMatrix       &m);
 
   /**
    * The result of one QP solve, as the statistics report it.
