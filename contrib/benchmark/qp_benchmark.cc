@@ -9,7 +9,8 @@
 //              set where p > 0 (relative tolerance 1e-12): the floor for a
 //              QP step, split into the masked assembly, the AMG set-up and
 //              the CG iterations,
-//   AS warm    the active-set solver started from the previous step's p_s,
+//   AS warm    the active-set solver at step k (--warm-step, default 2)
+//              started from the previous step's p_s,
 //   AS cold    the active-set solver started from p_s = 0 (up to --cold-max),
 //              from the packed cells and nested (coarse to fine),
 //   Ipopt      the reference solver, cold (up to --ipopt-max),
@@ -24,6 +25,7 @@
 //   sable-benchmark [--dim 2|3] [--geometry box|disc] [--max n] [--ipopt-max n]
 //   [--cold-max n]
 //                   [--grain-weight w] [--repeat r] [--independent 0|1]
+//                   [--warm-step k]
 //   mpirun -np 2 sable-benchmark ...
 #include <deal.II/base/mpi.h>
 #include <deal.II/base/parameter_handler.h>
@@ -59,7 +61,7 @@ namespace
   struct Options
   {
     unsigned int dim = 2, max_n = 1024, ipopt_max = 256, cold_max = 256;
-    unsigned int weight = 2, repeat = 3;
+    unsigned int weight = 2, repeat = 3, warm_step = 2;
     bool         independent = false;
     /** box, or disc: the 2D drum's mesh (hyper_ball, R = 0.1 m). */
     std::string geometry = "box";
@@ -175,15 +177,15 @@ namespace
       granular.predict(geometry, exchange, state, dt, system);
     });
     qp.assemble(system);
-    // The first step's QP, kept: before each timed warm solve the solver
-    // solves it again, so that every repetition starts with the AMG
-    // hierarchy a running simulation has (the one of the last step's set).
+    // The QP of the step before the timed warm one, kept: before each timed
+    // warm solve the solver solves it again, so that every repetition starts
+    // with the AMG hierarchy a running simulation has (the one of the last
+    // step's set).
     QuadraticProgram<dim> first;
     first.communicator = comm;
     first.p_ref        = qp.p_ref;
     first.phi_max      = qp.phi_max;
     first.reinit(dof_handler, geometry);
-    first.assemble(system);
 
     ParameterHandler prm;
     SolidPressureParameters::declare_parameters(prm);
@@ -227,19 +229,27 @@ namespace
       cold = active->solve(qp, p);
     else
       active->solve(qp, p);
-    // A second step of the same bed: the warm start a run sees.
-    for (unsigned int c = 0; c < geometry.cells.size(); ++c)
-      if (geometry.cells[c].owned)
-        state.pressure[c] = p[geometry.cells[c].dof];
-    exchange.update(state.pressure);
-    const State<dim> before_correct = state;
-    const double     t_correct      = timed(
-      world,
-      r,
-      [&] { state = before_correct; },
-      [&] { granular.correct(geometry, exchange, dt, state); });
-    granular.predict(geometry, exchange, state, dt, system);
-    qp.assemble(system);
+    // Later steps of the same bed, the last one timed: the warm start a run
+    // sees (--warm-step, 2 by default: the bed has just been released).
+    double t_correct = 0;
+    for (unsigned int step = 2; step <= opt.warm_step; ++step)
+      {
+        for (unsigned int c = 0; c < geometry.cells.size(); ++c)
+          if (geometry.cells[c].owned)
+            state.pressure[c] = p[geometry.cells[c].dof];
+        exchange.update(state.pressure);
+        const State<dim> before_correct = state;
+        t_correct                       = timed(
+          world,
+          step == opt.warm_step ? r : 1,
+          [&] { state = before_correct; },
+          [&] { granular.correct(geometry, exchange, dt, state); });
+        first.assemble(system);
+        granular.predict(geometry, exchange, state, dt, system);
+        qp.assemble(system);
+        if (step < opt.warm_step)
+          active->solve(qp, p);
+      }
     QPResult                            warm;
     const TrilinosWrappers::MPI::Vector p_start(p);
     const double                        t_warm = timed(
@@ -373,6 +383,8 @@ main(int argc, char **argv)
         opt.cold_max = v;
       else if (a == "--grain-weight" && v >= 1)
         opt.weight = v;
+      else if (a == "--warm-step" && v >= 2)
+        opt.warm_step = v;
       else if (a == "--repeat" && v >= 1)
         opt.repeat = v;
       else if (a == "--independent")
@@ -392,8 +404,8 @@ main(int argc, char **argv)
     }
   if (Utilities::MPI::this_mpi_process(world) == 0)
     std::printf(
-      "# %uD packed bed (%s), %u rank(s)%s, grain cell weight %u; times in s "
-      "(least of %u), memory summed over ranks\n"
+      "# %uD packed bed (%s), %u rank(s)%s, grain cell weight %u, warm "
+      "step %u; times in s (least of %u), memory summed over ranks\n"
       "| cells | transport | Poisson: assemble + AMG setup + CG = total (CG "
       "it) | AS warm (outer) | AS warm / Poisson | AS cold (outer) | AS cold nested "
       "(fine outer) | Ipopt "
@@ -404,6 +416,7 @@ main(int argc, char **argv)
       Utilities::MPI::n_mpi_processes(world),
       opt.independent ? ", each its own copy" : "",
       opt.weight,
+      opt.warm_step,
       opt.repeat);
   // The box: 2D from a 16^2 mesh (64^2 ... max^2), 3D from 12^3 (24^3 ...
   // max^3; 96^3 = 884736 cells). The disc from its 5 (2D) cells, from
