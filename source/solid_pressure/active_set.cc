@@ -140,9 +140,12 @@ namespace Sable
       else
         solve_level(fine, qp.p_ref, cold, target, p, result);
 
-      result.residual = residual(fine, qp.p_ref, p);
+      // A converged loop has just measured the residual of this p.
       if (!result.converged)
-        result.converged = result.residual <= target;
+        {
+          result.residual  = residual(fine, qp.p_ref, p);
+          result.converged = result.residual <= target;
+        }
       if (!result.converged && result.note.empty())
         result.note = "active set did not settle in " +
                       std::to_string(max_outer) + " iterations";
@@ -241,12 +244,7 @@ namespace Sable
       TrilinosWrappers::MPI::Vector lambda(level.rhs);
       level.matrix->vmult(lambda, p);
       lambda -= level.rhs;
-      double r = 0;
-      for (const auto i : p.locally_owned_elements())
-        r = std::max(r,
-                     std::abs(std::min(p[i] / p_ref,
-                                       lambda[i] / level.volume_scale[i])));
-      return Utilities::MPI::max(r, p.get_mpi_communicator());
+      return complementarity_residual(p, lambda, level.volume_scale, p_ref);
     }
 
     /**
@@ -297,7 +295,9 @@ namespace Sable
           largest = Utilities::MPI::max(largest, comm);
           if (outer > 1 && changes == 0)
             {
-              result.residual = residual(level, p_ref, p);
+              // lambda is A p - b of this p: no second product.
+              result.residual =
+                complementarity_residual(p, lambda, level.volume_scale, p_ref);
               if (result.residual <= stop || stop < 0)
                 {
                   result.converged  = true;

@@ -154,13 +154,21 @@ namespace Sable
     TrilinosWrappers::MPI::Vector lambda(rhs);
     matrix.vmult(lambda, p);
     lambda -= rhs;
+    return complementarity_residual(p, lambda, volume_scale, p_ref);
+  }
+
+  double
+  complementarity_residual(const TrilinosWrappers::MPI::Vector &p,
+                           const TrilinosWrappers::MPI::Vector &lambda,
+                           const TrilinosWrappers::MPI::Vector &volume_scale,
+                           const double                         p_ref)
+  {
     double r = 0;
-    for (const auto i : geometry->owned_dofs)
-      {
-        const double m = std::min(p[i] / p_ref, lambda[i] / volume_scale[i]);
-        r              = std::max(r, std::abs(m));
-      }
-    return Utilities::MPI::max(r, communicator);
+    for (const auto i : p.locally_owned_elements())
+      r =
+        std::max(r,
+                 std::abs(std::min(p[i] / p_ref, lambda[i] / volume_scale[i])));
+    return Utilities::MPI::max(r, p.get_mpi_communicator());
   }
 
   template class QuadraticProgram<2>;

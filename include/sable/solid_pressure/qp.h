@@ -97,6 +97,18 @@ namespace Sable
   };
 
   /**
+   * || min(p / p_ref, lambda / volume_scale) ||_inf over all ranks, with
+   * lambda = A p - b given: the dimensionless complementarity residual of
+   * QuadraticProgram::residual() for any A, b (also a coarse level's).
+   */
+  double
+  complementarity_residual(
+    const dealii::TrilinosWrappers::MPI::Vector &p,
+    const dealii::TrilinosWrappers::MPI::Vector &lambda,
+    const dealii::TrilinosWrappers::MPI::Vector &volume_scale,
+    const double                                 p_ref);
+
+  /**
    * The result of one QP solve, as the statistics report it.
    */
   struct QPResult
