@@ -4,11 +4,36 @@
 
 #include <boost/property_tree/ptree.hpp>
 #include <boost/property_tree/xml_parser.hpp>
+#include <chrono>
 #include <iostream>
 #include <sstream>
+#include <thread>
 
 namespace
 {
+  /**
+   * The end of a failed run: rank 0 prints @p message and the exit is
+   * non-zero. An error that only some ranks see (a solve that fails on one
+   * rank's cells) would leave the others waiting in a collective, so with
+   * more than one rank the run is aborted. A rank other than 0 prints its
+   * message after a pause in which rank 0's abort ends it when rank 0 saw
+   * the error too (so an error of all ranks is printed once).
+   */
+  int
+  fail(const std::string &message)
+  {
+    const unsigned int rank =
+      dealii::Utilities::MPI::this_mpi_process(MPI_COMM_WORLD);
+    if (rank > 0)
+      std::this_thread::sleep_for(std::chrono::seconds(2));
+    std::cerr << "\nSable: error" << (rank > 0 ? " on rank " : "")
+              << (rank > 0 ? std::to_string(rank) : std::string()) << ": "
+              << message << std::endl;
+    if (dealii::Utilities::MPI::n_mpi_processes(MPI_COMM_WORLD) > 1)
+      MPI_Abort(MPI_COMM_WORLD, 1);
+    return 1;
+  }
+
   /** ParameterHandler's XML names encode every other character as _XX. */
   std::string
   demangle(const std::string &s)
@@ -158,31 +183,22 @@ main(int argc, char *argv[])
     {
       // The message alone: the file, line and stack trace of the check are
       // for developers and follow it.
-      if (root)
-        {
-          std::cerr << "\nSable: error: ";
-          e.print_info(std::cerr);
-          // Where the check sits, for a bug report.
-          const std::string full = e.what();
-          const auto        at   = full.find("An error occurred in line");
-          if (at != std::string::npos)
-            std::cerr << "\n(" << full.substr(at, full.find('\n', at) - at)
-                      << ")";
-          std::cerr << std::endl;
-        }
-      return 1;
+      std::ostringstream message;
+      e.print_info(message);
+      // Where the check sits, for a bug report.
+      const std::string full = e.what();
+      const auto        at   = full.find("An error occurred in line");
+      if (at != std::string::npos)
+        message << "\n(" << full.substr(at, full.find('\n', at) - at) << ")";
+      return fail(message.str());
     }
   catch (const std::exception &e)
     {
-      if (root)
-        std::cerr << "\nSable: error: " << e.what() << std::endl;
-      return 1;
+      return fail(e.what());
     }
   catch (...)
     {
-      if (root)
-        std::cerr << "\nSable: unknown error" << std::endl;
-      return 1;
+      return fail("unknown error");
     }
   return 0;
 }

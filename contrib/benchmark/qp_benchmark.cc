@@ -264,12 +264,11 @@ namespace
       },
       [&] { warm = active->solve(qp, p); });
 
-    // The floor: one AMG-CG solve with A on the set where p > 0 (the other
-    // rows and columns replaced by their diagonal, as the active-set
-    // solver's last iteration sees it).
-    TrilinosWrappers::SparseMatrix masked;
-    TrilinosWrappers::MPI::Vector  x(qp.rhs), rhs(qp.rhs), free(qp.rhs);
-    double                         largest = 0;
+    // The floor: one AMG-CG solve with A on the set where p > 0 (as the
+    // active-set solver's last iteration sees it: the rows of that set,
+    // spread evenly over the ranks).
+    TrilinosWrappers::MPI::Vector rhs(qp.rhs), free(qp.rhs);
+    double                        largest = 0;
     for (const auto i : geometry.owned_dofs)
       {
         free[i] = p[i] > 0 ? 1. : 0.;
@@ -282,22 +281,27 @@ namespace
     // Scaled to entries of order one, as the active-set solver does.
     const double scale = 1. / Utilities::MPI::max(largest, comm);
     rhs *= scale;
+    RestrictedSystem                  on_set;
+    TrilinosWrappers::MPI::Vector     x_set, rhs_set;
     const double                      t_assemble = timed(world, r, [&] {
-      mask_matrix(qp.matrix, free, masked);
-      masked *= scale;
+      on_set.reinit(qp.matrix, free, free);
+      on_set.matrix() *= scale;
+      x_set   = on_set.vector();
+      rhs_set = on_set.vector();
+      on_set.restrict(rhs, rhs_set);
     });
     TrilinosWrappers::PreconditionAMG amg;
     const double                      t_setup       = timed(world, r, [&] {
       TrilinosWrappers::PreconditionAMG::AdditionalData data;
       data.elliptic = true;
-      amg.initialize(masked, data);
+      amg.initialize(on_set.matrix(), data);
     });
     unsigned int                      cg_iterations = 0;
     const double                      t_cg          = timed(world, r, [&] {
-      SolverControl control(5000, 1e-12 * rhs.l2_norm());
+      SolverControl control(5000, 1e-12 * rhs_set.l2_norm());
       SolverCG<TrilinosWrappers::MPI::Vector> cg(control);
-      x = 0;
-      cg.solve(masked, x, rhs, amg);
+      x_set = 0;
+      cg.solve(on_set.matrix(), x_set, rhs_set, amg);
       cg_iterations = control.last_step();
     });
     const double                      t_poisson = t_assemble + t_setup + t_cg;

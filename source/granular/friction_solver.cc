@@ -233,9 +233,28 @@ namespace Sable
         return b / (d * (slip ? std::max(rate, 2 * delta) : 2 * delta));
       };
 
-    TrilinosWrappers::MPI::Vector x(geometry.owned_dofs, comm), rhs[dim];
+    // Only the cells that a face or wall with friction touches are solved
+    // for: the others keep v* (their row is their mass alone), and the
+    // system of the rest is spread evenly over the ranks, so that an empty
+    // half of a drum costs nothing here.
+    TrilinosWrappers::MPI::Vector x(geometry.owned_dofs, comm), rhs[dim],
+      coupled(geometry.owned_dofs, comm);
     for (unsigned int d = 0; d < dim; ++d)
       rhs[d].reinit(geometry.owned_dofs, comm);
+    {
+      std::vector<char> touched(n, 0);
+      for (unsigned int i = 0; i < nf; ++i)
+        if (bound[i] > 0)
+          touched[geometry.interior_faces[i].a] =
+            touched[geometry.interior_faces[i].b] = 1;
+      for (unsigned int j = 0; j < nb; ++j)
+        if (wall_bound[j] > 0)
+          touched[geometry.boundary_faces[j].a] = 1;
+      for (unsigned int c = 0; c < n; ++c)
+        if (cells[c].owned && touched[c])
+          coupled[cells[c].dof] = 1.;
+      coupled.compress(VectorOperation::insert);
+    }
     const std::vector<Tensor<1, dim>> v_star(velocity);
 
     for (unsigned int pass = 0; pass < max_passes; ++pass)
@@ -291,13 +310,17 @@ namespace Sable
         matrix.compress(VectorOperation::add);
         for (unsigned int d = 0; d < dim; ++d)
           rhs[d].compress(VectorOperation::insert);
+        system.reinit(matrix, coupled, coupled);
+        if (system.size() == 0)
+          break;
 
         // The hierarchy of the first pass preconditions the later ones (the
         // matrices differ only in the coefficients of the faces that changed
         // state); it is rebuilt when CG fails with it.
         bool fresh = false;
         auto build = [&]() {
-          amg_matrix.copy_from(matrix);
+          amg.reset();
+          amg_matrix.copy_from(system.matrix());
           amg = std::make_unique<TrilinosWrappers::PreconditionAMG>();
           TrilinosWrappers::PreconditionAMG::AdditionalData data;
           data.elliptic = true;
@@ -319,16 +342,20 @@ namespace Sable
               if (cells[c].owned)
                 x[cells[c].dof] = velocity[c][d];
             x.compress(VectorOperation::insert);
-            const TrilinosWrappers::MPI::Vector     start(x);
+            TrilinosWrappers::MPI::Vector xs = system.vector(),
+                                          bs = system.vector();
+            system.restrict(x, xs);
+            system.restrict(rhs[d], bs);
+            const TrilinosWrappers::MPI::Vector     start(xs);
             SolverControl                           control(1000,
-                                  std::max(linear_tolerance * rhs[d].l2_norm(),
+                                  std::max(linear_tolerance * bs.l2_norm(),
                                            1e-300));
             SolverCG<TrilinosWrappers::MPI::Vector> cg(control);
             for (;;)
               {
                 try
                   {
-                    cg.solve(matrix, x, rhs[d], *amg);
+                    cg.solve(system.matrix(), xs, bs, *amg);
                     break;
                   }
                 catch (const SolverControl::NoConvergence &e)
@@ -340,11 +367,12 @@ namespace Sable
                                   std::to_string(e.last_residual) + " after " +
                                   std::to_string(e.last_step) +
                                   " iterations. The run stops."));
-                    x = start;
+                    xs = start;
                     build();
                   }
               }
             result.linear_iterations += control.last_step();
+            system.extend(xs, x);
             for (unsigned int c = 0; c < n; ++c)
               if (cells[c].owned)
                 velocity[c][d] = x[cells[c].dof];

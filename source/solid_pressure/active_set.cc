@@ -96,6 +96,7 @@ namespace Sable
       if (cache.generation != qp.generation)
         {
           cache.amg.reset();
+          cache.mask       = TrilinosWrappers::MPI::Vector();
           cache.generation = qp.generation;
         }
 
@@ -265,7 +266,7 @@ namespace Sable
       const MPI_Comm                comm  = level.rhs.get_mpi_communicator();
       TrilinosWrappers::MPI::Vector lambda(level.rhs), rhs(level.rhs),
         free(level.rhs), previous(level.rhs);
-      TrilinosWrappers::SparseMatrix active_matrix;
+      RestrictedSystem system;
       for (unsigned int outer = 1; outer <= max_outer; ++outer)
         {
           level.matrix->vmult(lambda, p);
@@ -311,7 +312,28 @@ namespace Sable
               continue;
             }
 
-          mask_matrix(*level.matrix, free, active_matrix);
+          // Reuse the AMG hierarchy while the set shrinks by few cells (it
+          // stays a good preconditioner of the nearby matrix; the cells
+          // left stay in the system with their diagonal); rebuild it on a
+          // new mesh, a larger change, a set that grows, or when CG fails
+          // with it.
+          AMGCache *const c     = level.cache;
+          bool            reuse = false;
+          if (c && c->amg)
+            {
+              unsigned int fewer = 0, outside = 0;
+              for (const auto i : owned)
+                {
+                  const bool now = free[i] > 0.5, then = c->mask[i] > 0.5;
+                  fewer += then && !now;
+                  outside += now && !then;
+                }
+              reuse = Utilities::MPI::sum(outside, comm) == 0 &&
+                      Utilities::MPI::sum(fewer, comm) <=
+                        reuse_fraction * level.rhs.size();
+            }
+          const TrilinosWrappers::MPI::Vector &rows = reuse ? c->mask : free;
+          system.reinit(*level.matrix, rows, free);
           // Solve (s A) p = s b with s = 1 / max diag(A) over the free rows
           // (an empty cell's diagonal is of another scale): the same p, but
           // entries of order one. ML's aggregation and smoothers are not
@@ -319,26 +341,17 @@ namespace Sable
           // here) AMG-CG needed 84-179 iterations, growing with the mesh;
           // scaled, 16-19 at every size (doc/performance.md).
           const double scale = largest > 0 ? 1. / largest : 1.;
-          active_matrix *= scale;
+          system.matrix() *= scale;
           for (const auto i : owned)
             rhs[i] = free[i] > 0.5 ? scale * level.rhs[i] : 0.;
           rhs.compress(VectorOperation::insert);
+          TrilinosWrappers::MPI::Vector x = system.vector(),
+                                        b = system.vector();
+          system.restrict(rhs, b);
+          system.restrict(p, x);
 
-          // Reuse the AMG hierarchy while the set changes in few cells (it
-          // stays a good preconditioner of the nearby matrix); rebuild it on
-          // a new mesh, a larger change, or when CG fails with it.
           std::unique_ptr<TrilinosWrappers::PreconditionAMG> local_amg;
-          AMGCache *const                                    c = level.cache;
-          bool                                               reuse = false;
-          if (c && c->amg)
-            {
-              unsigned int differ = 0;
-              for (const auto i : owned)
-                differ += (free[i] > 0.5) != (c->mask[i] > 0.5);
-              reuse = Utilities::MPI::sum(differ, comm) <=
-                      reuse_fraction * level.rhs.size();
-            }
-          bool solved = false;
+          bool                                               solved = false;
           for (unsigned int attempt = 0; attempt < 2 && !solved; ++attempt)
             {
               if (!reuse || attempt > 0)
@@ -350,35 +363,38 @@ namespace Sable
                       // The old hierarchy refers to the old matrix, which
                       // copy_from frees when the pattern differs.
                       c->amg.reset();
-                      c->matrix.copy_from(active_matrix);
+                      c->matrix.copy_from(system.matrix());
                       c->amg =
                         std::make_unique<TrilinosWrappers::PreconditionAMG>();
                       c->amg->initialize(c->matrix, data);
-                      c->mask = free;
+                      // (Constructed, not assigned: deal.II's assignment
+                      // keeps the old layout when the size is the same, and
+                      // a new partition of the same mesh has the same size.)
+                      c->mask = TrilinosWrappers::MPI::Vector(rows);
                       ++setups;
                     }
                   else
                     {
                       local_amg =
                         std::make_unique<TrilinosWrappers::PreconditionAMG>();
-                      local_amg->initialize(active_matrix, data);
+                      local_amg->initialize(system.matrix(), data);
                     }
                 }
               const TrilinosWrappers::PreconditionAMG &amg =
                 c ? *c->amg : *local_amg;
               SolverControl                           control(2000,
-                                    std::max(lin_tol * rhs.l2_norm(), 1e-300));
+                                    std::max(lin_tol * b.l2_norm(), 1e-300));
               SolverCG<TrilinosWrappers::MPI::Vector> cg(control);
-              const TrilinosWrappers::MPI::Vector     start(p);
+              const TrilinosWrappers::MPI::Vector     start(x);
               try
                 {
-                  cg.solve(active_matrix, p, rhs, amg);
+                  cg.solve(system.matrix(), x, b, amg);
                   solved = true;
                   result.linear_iterations += control.last_step();
                 }
               catch (const std::exception &)
                 {
-                  p = start;
+                  x = start;
                   if (!reuse || attempt > 0)
                     break;
                 }
@@ -388,6 +404,9 @@ namespace Sable
               result.note = "inner CG did not converge";
               break;
             }
+          // Outside the set p = 0.
+          p = 0;
+          system.extend(x, p);
           for (const auto i : owned)
             p[i] = std::max(static_cast<double>(p[i]), 0.);
           p.compress(VectorOperation::insert);

@@ -4,24 +4,91 @@
 #include <deal.II/lac/trilinos_sparse_matrix.h>
 #include <deal.II/lac/trilinos_vector.h>
 
+#include <Epetra_Export.h>
+#include <Epetra_Map.h>
+#include <memory>
+#include <vector>
+
 namespace Sable
 {
   /**
    * Into @p m, @p a with the rows and columns where @p free (owned entries,
    * 1 or 0) is 0 replaced by their diagonal, storing only the diagonal and
    * the nonzero entries kept: symmetric positive semidefinite when @p a is.
-   * This is the matrix of an active-set step of the solid-pressure QP; with
-   * @p free all 1 it drops the stored zeros of a matrix assembled on a fixed
-   * pattern. Either way the row of an empty cell costs one entry, not a
-   * stencil, in every product and smoother sweep, so that the work follows
-   * the grains (which the partition balances) rather than the cells. The
-   * row and column maps stay those of @p a, so a preconditioner built for
-   * an earlier @p m still applies.
+   * With @p free all 1 it drops the stored zeros of a matrix assembled on a
+   * fixed pattern. The row and column maps stay those of @p a.
    */
   void
   mask_matrix(const dealii::TrilinosWrappers::SparseMatrix &a,
               const dealii::TrilinosWrappers::MPI::Vector  &free,
               dealii::TrilinosWrappers::SparseMatrix       &m);
+
+  /**
+   * A symmetric matrix restricted to a set of its rows (and the same
+   * columns), renumbered 0..n-1 and spread evenly over the ranks: the
+   * system of an active-set step of the solid-pressure QP, whose rows are
+   * the cells that bear load. The mesh partition balances cells; the grains
+   * that carry the QP's work may sit on one rank (a bed in the lower half of
+   * a box is the first half of the space-filling curve), and a product,
+   * smoother sweep or vector update over the rows of empty cells costs as
+   * much as over a grain cell's. Here the work follows the rows kept, and
+   * each rank gets the same number of them.
+   *
+   * Rows in @p rows but not in @p coupled keep only their diagonal, so that
+   * a preconditioner built for the system of a larger set (same rows) still
+   * applies to the smaller one.
+   */
+  class RestrictedSystem
+  {
+  public:
+    /**
+     * Builds the system of @p a on @p rows (owned entries of a vector on
+     * the rows of @p a, 1 or 0), with the couplings between rows where
+     * @p coupled is 1. @p coupled must be 0 outside @p rows.
+     */
+    void
+    reinit(const dealii::TrilinosWrappers::SparseMatrix &a,
+           const dealii::TrilinosWrappers::MPI::Vector  &rows,
+           const dealii::TrilinosWrappers::MPI::Vector  &coupled);
+
+    /** The restricted matrix. */
+    dealii::TrilinosWrappers::SparseMatrix &
+    matrix()
+    {
+      return restricted;
+    }
+
+    /** A zero vector on the rows of the restricted matrix. */
+    dealii::TrilinosWrappers::MPI::Vector
+    vector() const;
+
+    /** The entries of @p full on the kept rows, into @p x. */
+    void restrict(const dealii::TrilinosWrappers::MPI::Vector &full,
+                  dealii::TrilinosWrappers::MPI::Vector       &x) const;
+
+    /** @p x into the kept rows of @p full; its other entries stay. */
+    void
+    extend(const dealii::TrilinosWrappers::MPI::Vector &x,
+           dealii::TrilinosWrappers::MPI::Vector       &full) const;
+
+    /** Number of rows kept, over all ranks. */
+    int
+    size() const
+    {
+      return balanced_map ? balanced_map->NumGlobalElements() : 0;
+    }
+
+  private:
+    /** The kept rows in the order of the ranks that own their cells. */
+    std::unique_ptr<Epetra_Map> natural_map;
+    /** The same numbering, an equal share on each rank. */
+    std::unique_ptr<Epetra_Map>    balanced_map;
+    std::unique_ptr<Epetra_Export> to_balanced;
+    /** Local row of @p a of each locally kept row. */
+    std::vector<int>                       local_rows;
+    dealii::IndexSet                       balanced_rows;
+    dealii::TrilinosWrappers::SparseMatrix restricted;
+  };
 } // namespace Sable
 
 #endif

@@ -9,6 +9,7 @@
 #include <deal.II/lac/trilinos_vector.h>
 
 #include <sable/core/archive.h>
+#include <sable/core/linear_algebra.h>
 #include <sable/core/parameters.h>
 #include <sable/mesh/finite_volume_geometry.h>
 #include <sable/mesh/geometry.h>
@@ -146,6 +147,8 @@ namespace Sable
     double                                    linear_tolerance = 1e-8;
     dealii::TrilinosWrappers::SparsityPattern sparsity;
     dealii::TrilinosWrappers::SparseMatrix    matrix;
+    /** matrix on the cells that friction couples (the others keep v*). */
+    RestrictedSystem system;
     /** The AMG hierarchy of the current step and the matrix it was built on. */
     std::unique_ptr<dealii::TrilinosWrappers::PreconditionAMG> amg;
     dealii::TrilinosWrappers::SparseMatrix                     amg_matrix;
