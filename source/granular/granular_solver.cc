@@ -70,6 +70,9 @@ namespace Sable
     relax.assign(nfaces, 1.);
     fluid_push.assign(nfaces, 0.);
     brelax.assign(nbf, 1.);
+    touched.resize(cells.size());
+    for (unsigned int c = 0; c < cells.size(); ++c)
+      touched[c] = state.phi[c] > 0;
 
     for (unsigned int i = 0; i < nfaces; ++i)
       {
@@ -81,6 +84,7 @@ namespace Sable
         // divide by).
         if (pmax <= empty)
           continue;
+        touched[f.a] = touched[f.b] = 1;
         // Mass-weighted face velocity plus gravity as the difference of
         // g.x between the centroids.
         const Tensor<1, dim> v =
@@ -181,6 +185,7 @@ namespace Sable
                 }
               break;
             case BoundaryKind::inflow:
+              touched[f.a]  = 1;
               bflux_pred[j] = bc->inflow_solid_fraction *
                               (bc->inflow_velocity * f.normal) * f.area;
               break;
@@ -219,6 +224,13 @@ namespace Sable
       {
         if (!cells[c].owned)
           continue;
+        const double V = cells[c].volume;
+        if (!touched[c])
+          {
+            system.predicted_phi[c] = state.phi[c];
+            system.rhs[c]           = V * (state.phi[c] - run.phi_max);
+            continue;
+          }
         double out = 0;
         for (unsigned int k = geometry.cell_face_start[c];
              k < geometry.cell_face_start[c + 1];
@@ -232,7 +244,6 @@ namespace Sable
              k < geometry.cell_bface_start[c + 1];
              ++k)
           out += bflux_pred[geometry.cell_bfaces[k]];
-        const double V          = cells[c].volume;
         system.predicted_phi[c] = state.phi[c] - dt * out / V;
         system.rhs[c]           = V * (system.predicted_phi[c] - run.phi_max);
       }
@@ -420,6 +431,13 @@ namespace Sable
       {
         if (!cells[c].owned)
           continue;
+        if (!touched[c])
+          {
+            // Empty, and no face moves grains: it stays empty and at rest.
+            state.solid_rate[c] = 0;
+            state.velocity[c]   = Tensor<1, dim>();
+            continue;
+          }
         const double   V    = cells[c].volume;
         double         dphi = 0;
         Tensor<1, dim> dm;

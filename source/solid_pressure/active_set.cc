@@ -97,6 +97,7 @@ namespace Sable
         {
           cache.amg.reset();
           cache.mask       = TrilinosWrappers::MPI::Vector();
+          cache.set        = TrilinosWrappers::MPI::Vector();
           cache.generation = qp.generation;
         }
 
@@ -164,9 +165,12 @@ namespace Sable
     struct AMGCache
     {
       std::unique_ptr<TrilinosWrappers::PreconditionAMG> amg;
-      /** The matrix it was built on, and the set (1 where free) it had. */
+      /**
+       * The matrix it was built on, its rows (1: in the system) and the set
+       * (1 where free) it had.
+       */
       TrilinosWrappers::SparseMatrix matrix;
-      TrilinosWrappers::MPI::Vector  mask;
+      TrilinosWrappers::MPI::Vector  mask, set;
       unsigned int                   generation = 0;
     };
 
@@ -312,27 +316,29 @@ namespace Sable
               continue;
             }
 
-          // Reuse the AMG hierarchy while the set shrinks by few cells (it
-          // stays a good preconditioner of the nearby matrix; the cells
-          // left stay in the system with their diagonal); rebuild it on a
-          // new mesh, a larger change, a set that grows, or when CG fails
-          // with it.
+          // Reuse the AMG hierarchy while the set changes in few cells (it
+          // stays a good preconditioner of the nearby matrix); rebuild it on
+          // a new mesh, a larger change, or when CG fails with it. The
+          // system of a hierarchy kept has a layer of cells around its set
+          // (with their diagonal only), so that a set that grows by a cell
+          // still fits it.
           AMGCache *const c     = level.cache;
           bool            reuse = false;
           if (c && c->amg)
             {
-              unsigned int fewer = 0, outside = 0;
+              unsigned int differ = 0, outside = 0;
               for (const auto i : owned)
                 {
-                  const bool now = free[i] > 0.5, then = c->mask[i] > 0.5;
-                  fewer += then && !now;
-                  outside += now && !then;
+                  const bool now = free[i] > 0.5;
+                  differ += now != (c->set[i] > 0.5);
+                  outside += now && !(c->mask[i] > 0.5);
                 }
               reuse = Utilities::MPI::sum(outside, comm) == 0 &&
-                      Utilities::MPI::sum(fewer, comm) <=
+                      Utilities::MPI::sum(differ, comm) <=
                         reuse_fraction * level.rhs.size();
             }
-          const TrilinosWrappers::MPI::Vector &rows = reuse ? c->mask : free;
+          const TrilinosWrappers::MPI::Vector rows =
+            reuse ? c->mask : (c ? neighbourhood(*level.matrix, free) : free);
           system.reinit(*level.matrix, rows, free);
           // Solve (s A) p = s b with s = 1 / max diag(A) over the free rows
           // (an empty cell's diagonal is of another scale): the same p, but
@@ -371,6 +377,7 @@ namespace Sable
                       // keeps the old layout when the size is the same, and
                       // a new partition of the same mesh has the same size.)
                       c->mask = TrilinosWrappers::MPI::Vector(rows);
+                      c->set  = TrilinosWrappers::MPI::Vector(free);
                       ++setups;
                     }
                   else

@@ -12,16 +12,13 @@
 namespace Sable
 {
   /**
-   * Into @p m, @p a with the rows and columns where @p free (owned entries,
-   * 1 or 0) is 0 replaced by their diagonal, storing only the diagonal and
-   * the nonzero entries kept: symmetric positive semidefinite when @p a is.
-   * With @p free all 1 it drops the stored zeros of a matrix assembled on a
-   * fixed pattern. The row and column maps stay those of @p a.
+   * The rows of @p set (owned entries, 1 or 0) and the rows that @p a
+   * couples to them by a nonzero entry: one cell layer around a set of
+   * cells, as 1 or 0.
    */
-  void
-  mask_matrix(const dealii::TrilinosWrappers::SparseMatrix &a,
-              const dealii::TrilinosWrappers::MPI::Vector  &free,
-              dealii::TrilinosWrappers::SparseMatrix       &m);
+  dealii::TrilinosWrappers::MPI::Vector
+  neighbourhood(const dealii::TrilinosWrappers::SparseMatrix &a,
+                const dealii::TrilinosWrappers::MPI::Vector  &set);
 
   /**
    * A symmetric matrix restricted to a set of its rows (and the same

@@ -208,7 +208,13 @@ namespace Sable
     /** How much of a free surface each face is (0: none, 1: fully). */
     std::vector<double> surface;
     std::vector<double> bu_pred, bflux_pred;
-    double              outflow = 0, inflow = 0;
+    /**
+     * Whether a cell can hold or receive grains this step (it holds some or
+     * has a face that moves any): the others, most of an empty region, are
+     * skipped by the cell loops.
+     */
+    std::vector<char> touched;
+    double            outflow = 0, inflow = 0;
   };
 } // namespace Sable
 
