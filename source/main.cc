@@ -30,7 +30,11 @@ namespace
               << (rank > 0 ? std::to_string(rank) : std::string()) << ": "
               << message << std::endl;
     if (dealii::Utilities::MPI::n_mpi_processes(MPI_COMM_WORLD) > 1)
-      MPI_Abort(MPI_COMM_WORLD, 1);
+      {
+        // What the run printed so far is not lost with the abort.
+        std::cout.flush();
+        MPI_Abort(MPI_COMM_WORLD, 1);
+      }
     return 1;
   }
 

@@ -164,14 +164,15 @@ namespace Sable
     /** The AMG hierarchy kept between steps on the finest level. */
     struct AMGCache
     {
-      std::unique_ptr<TrilinosWrappers::PreconditionAMG> amg;
       /**
-       * The matrix it was built on, its rows (1: in the system) and the set
+       * The matrix it was built on (declared first: the hierarchy refers to
+       * it, so it must go last), its rows (1: in the system) and the set
        * (1 where free) it had.
        */
-      TrilinosWrappers::SparseMatrix matrix;
-      TrilinosWrappers::MPI::Vector  mask, set;
-      unsigned int                   generation = 0;
+      TrilinosWrappers::SparseMatrix                     matrix;
+      TrilinosWrappers::MPI::Vector                      mask, set;
+      std::unique_ptr<TrilinosWrappers::PreconditionAMG> amg;
+      unsigned int                                       generation = 0;
     };
 
     /** One level of the QP: the fine one or a Galerkin coarsening. */
@@ -414,8 +415,9 @@ namespace Sable
           // Outside the set p = 0.
           p = 0;
           system.extend(x, p);
+          // (The padding layer's rows hold what CG left there, about 0.)
           for (const auto i : owned)
-            p[i] = std::max(static_cast<double>(p[i]), 0.);
+            p[i] = free[i] > 0.5 ? std::max(static_cast<double>(p[i]), 0.) : 0.;
           p.compress(VectorOperation::insert);
           result.iterations = outer;
         }

@@ -149,9 +149,12 @@ namespace Sable
     dealii::TrilinosWrappers::SparseMatrix    matrix;
     /** matrix on the cells that friction couples (the others keep v*). */
     RestrictedSystem system;
-    /** The AMG hierarchy of the current step and the matrix it was built on. */
-    std::unique_ptr<dealii::TrilinosWrappers::PreconditionAMG> amg;
+    /**
+     * The AMG hierarchy of the current step and the matrix it was built on
+     * (declared first, so that it outlives the hierarchy).
+     */
     dealii::TrilinosWrappers::SparseMatrix                     amg_matrix;
+    std::unique_ptr<dealii::TrilinosWrappers::PreconditionAMG> amg;
     /** Whether each interior and boundary face slipped in the last step
      * (cleared on a new mesh). */
     std::vector<char> face_slip, wall_slip;
