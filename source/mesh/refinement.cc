@@ -180,11 +180,12 @@ namespace Sable
                       "2",
                       Patterns::Integer(1, 1000),
                       "For the partition between MPI ranks: a cell that "
-                      "holds grains counts as this many empty cells. An "
-                      "empty cell costs one matrix entry instead of a "
-                      "stencil in the QP, but its share of vector work, "
-                      "transport and friction rows stays; 2 was fastest on "
-                      "2 ranks for the packed bed and the drum "
+                      "holds grains counts as this many empty cells. The "
+                      "solid-pressure and friction solves spread their own "
+                      "rows evenly over the ranks, so this balances the "
+                      "cell loops (transport, assembly), where a grain cell "
+                      "costs more than an empty one; weights 2 to 6 measured "
+                      "alike within this machine's noise on 2 ranks "
                       "(doc/performance.md). 1: balance the number of "
                       "cells.");
     prm.declare_entry("Criteria",
