@@ -28,21 +28,41 @@ DOC = os.path.join(TOP, "doc", "validation")
 G = 9.81
 
 
-def run(sable, prm, out, sets, np_=1):
-    """Run one case into directory out and return its statistics columns."""
+def run(sable, prm, out, sets, np_=1, reuse=False):
+    """Run one case into directory out and return its statistics columns.
+
+    With reuse, a finished run of the same command in out is read instead
+    (out/command holds the command of the run that wrote out).
+    """
     os.makedirs(out, exist_ok=True)
     cmd = ([] if np_ == 1 else ["mpirun", "-np", str(np_)]) + [sable, prm]
     for s in sets + ["Output directory=" + out, "Output/Format=none"]:
         cmd += ["--set", s]
-    with open(os.path.join(out, "log"), "w") as log:
-        rc = subprocess.call(cmd, stdout=log, stderr=subprocess.STDOUT,
-                             cwd=os.path.dirname(prm))
-    if rc != 0:
-        raise RuntimeError("run failed (%d): %s; see %s/log" %
-                           (rc, " ".join(cmd), out))
+    stamp = os.path.join(out, "command")
+    if not (reuse and os.path.exists(stamp) and open(stamp).read() == repr(cmd)):
+        if os.path.exists(stamp):
+            os.remove(stamp)
+        with open(os.path.join(out, "log"), "w") as log:
+            rc = subprocess.call(cmd, stdout=log, stderr=subprocess.STDOUT,
+                                 cwd=os.path.dirname(prm))
+        if rc != 0:
+            raise RuntimeError("run failed (%d): %s; see %s/log" %
+                               (rc, " ".join(cmd), out))
+        with open(stamp, "w") as f:
+            f.write(repr(cmd))
     with open(os.path.join(out, "statistics.csv")) as f:
         rows = list(csv.DictReader(f))
     return {k: [float(r[k]) for r in rows] for k in rows[0]}
+
+
+def run_all(args, prm, jobs):
+    """Run (key..., out, sets) jobs, args.jobs at a time; results by key."""
+    from concurrent.futures import ThreadPoolExecutor
+    with ThreadPoolExecutor(max_workers=args.jobs) as pool:
+        futures = {tuple(j[:-2]): pool.submit(run, args.sable, prm, j[-2], j[-1],
+                                              args.np, args.reuse)
+                   for j in jobs}
+        return {key: f.result() for key, f in futures.items()}
 
 
 def gravity(theta_deg):
@@ -271,37 +291,55 @@ def silo(args):
     """Beverloo: discharge rate against orifice width."""
     prm = os.path.join(TOP, "prm", "silo_discharge", "silo_discharge.prm")
     rep = Report("silo", "Silo discharge: Beverloo scaling",
-                 "contrib/validate.py silo --levels " + args.levels)
+                 "contrib/validate.py silo --levels %s --jobs %d" %
+                 (args.levels, args.jobs))
     # Multiples of the coarse cell (0.0125 m): the orifice is made of whole
-    # floor faces, so a width between two multiples would be rounded.
-    widths = [0.025, 0.05, 0.075, 0.1]
+    # floor faces, so a width between two multiples would be rounded. The
+    # silo is 0.2 m wide: D/W >= 3.2.
+    widths = [0.025, 0.0375, 0.05, 0.0625]
     d, k = 0.001, 1.5
+    window = (0.15, 0.45)
+
+    def sets(level, W, end):
+        # The orifice's neighbourhood is refined adaptively (the shear
+        # indicator): level L has cells of 0.0125 / 2^(2+L) m where the
+        # grains accelerate, so the smallest orifice spans 8, 16, 32 cells.
+        return ["Geometry/Silo/Orifice width=%g" % W,
+                "Mesh refinement/Initial global refinement=1",
+                "Mesh refinement/Minimum level=1",
+                "Mesh refinement/Maximum level=%d" % (2 + level),
+                "Mesh refinement/Criteria=shear",
+                "Mesh refinement/Refinement threshold=0.01",
+                "Mesh refinement/Coarsening threshold=0.001",
+                "Mesh refinement/Time steps between refinement=10",
+                "Time stepping/End time=%g" % end]
+
+    jobs = []
+    for level in args.level_list:
+        for W in widths:
+            # The largest orifice runs until the silo holds less than 30%
+            # (its rate is then also compared between 80% and 30% fill).
+            end = 1.3 if W == widths[-1] else window[1]
+            jobs.append((level, W, os.path.join(args.runs, "silo", "l%d_%g" % (level, W)),
+                         sets(level, W, end)))
+    # The finest (longest) runs first, so that the pool ends together.
+    results = run_all(args, prm, sorted(jobs, key=lambda j: (-j[0], -j[1])))
+
     fig, ax = plt.subplots(figsize=(6, 4))
     ok = True
     for level in args.level_list:
         rates = []
         for W in widths:
-            s = run(args.sable, prm,
-                    os.path.join(args.runs, "silo", "l%d_%g" % (level, W)),
-                    ["Geometry/Silo/Orifice width=%g" % W,
-                     "Mesh refinement/Initial global refinement=%d" % level,
-                     # Long enough to drain to below 30%: the rate measured
-                     # at W = 0.04 m (0.0061 m^2/s) scaled with Beverloo.
-                     "Time stepping/End time=%g" % (
-                         min(12., 0.8 * 0.036 /
-                             (0.0061 * ((W - k * d) / 0.0385) ** 1.5)))],
-                    args.np)
+            s = results[(level, W)]
             t, out, dt, vol = s["time"], s["outflow_volume"], s["dt"], s["solid_volume"]
             v0 = vol[0]
-            # Rate Q (m^2/s, 2D) over the part of the run where the fill is
-            # between 80% and 30% of the initial volume.
-            def rate(lo, hi):
-                idx = [i for i in range(1, len(t)) if lo * v0 <= vol[i] <= hi * v0]
-                if len(idx) < 10:
-                    return float("nan")
-                return sum(out[i] for i in idx) / sum(dt[i] for i in idx)
-            rates.append(rate(0.3, 0.8))
+            idx = [i for i in range(1, len(t)) if window[0] <= t[i] <= window[1]]
+            rates.append(sum(out[i] for i in idx) / sum(dt[i] for i in idx))
             if W == widths[-1]:
+                def rate(lo, hi):
+                    idx = [i for i in range(1, len(t)) if lo * v0 <= vol[i] <= hi * v0]
+                    return (sum(out[i] for i in idx) / sum(dt[i] for i in idx)
+                            if len(idx) >= 10 else float("nan"))
                 q80, q30 = rate(0.75, 0.85), rate(0.25, 0.35)
                 ok &= rep.add("rate at 80%% / rate at 30%% fill, W = %g, level %d" %
                               (W, level), q80 / q30, 1.0, 0.05)
@@ -310,16 +348,30 @@ def silo(args):
         n = len(x)
         mx, my = sum(x) / n, sum(y) / n
         slope = sum((a - mx) * (b - my) for a, b in zip(x, y)) / sum((a - mx) ** 2 for a in x)
+        # C of Q = C phi_max sqrt(g) (W - k d)^(3/2) (Q a solid volume rate).
+        C = [q / (0.6 * math.sqrt(G) * (W - k * d) ** 1.5) for W, q in zip(widths, rates)]
         ok &= rep.add("Beverloo exponent, level %d" % level, slope, 1.5, 0.15,
                       absolute=True)
+        rep.notes.append("Level %d: Q = %s m^2/s for W = %s m; C = %s." % (
+            level, ", ".join("%.4g" % q for q in rates),
+            ", ".join("%g" % W for W in widths), ", ".join("%.3f" % c for c in C)))
         ax.loglog([W - k * d for W in widths], rates, "o-", label="Sable, level %d" % level)
+    w = [0.02 + 0.001 * i for i in range(45)]
+    ax.loglog(w, [0.6 * math.sqrt(G) * x ** 1.5 for x in w], "k--",
+              label="$\\phi_{max} \\sqrt{g} (W - kd)^{3/2}$ (C = 1)")
     ax.set_xlabel("W - k d (m)")
-    ax.set_ylabel("discharge rate Q (m$^2$/s)")
+    ax.set_ylabel("discharge rate Q (m$^2$/s, solid volume)")
     ax.legend()
     fig.tight_layout()
     fig.savefig(os.path.join(DOC, "silo.png"), dpi=120)
-    rep.notes.append("2D slot, mu(I) rheology, wall friction 0.3; k = 1.5 and d = "
-                     "1 mm fixed, the exponent fitted by least squares in log-log.")
+    rep.notes.append(
+        "2D slot in a silo 0.2 m wide filled to 0.3 m, mu(I) rheology, wall "
+        "friction 0.3; k = 1.5 and d = 1 mm fixed, the exponent fitted by least "
+        "squares in log-log to the mean rate over t = %g-%g s. The mesh is "
+        "0.0125 m cells refined once everywhere and adaptively (shear) to "
+        "level 2 + L around the orifice: on a uniform mesh with 2-8 cells "
+        "across the orifice the rate of the smallest one was 3x too low and "
+        "the fitted exponent 2.8." % window)
     return rep.write() and ok
 
 
@@ -398,6 +450,11 @@ def main():
     p.add_argument("--levels", default="0,1,2",
                    help="extra refinement levels to run (comma-separated)")
     p.add_argument("--np", type=int, default=1, help="MPI ranks per run")
+    p.add_argument("--jobs", type=int, default=1,
+                   help="runs at a time (silo; each with --np ranks)")
+    p.add_argument("--reuse", action="store_true",
+                   help="read the finished runs of the same commands in --runs "
+                        "instead of running them again (silo)")
     p.add_argument("--runs", default=os.path.join(TOP, "runs", "validation"))
     args = p.parse_args()
     args.level_list = [int(x) for x in args.levels.split(",")]

@@ -32,7 +32,7 @@ set_tests_properties(doc.parameter_reference PROPERTIES LABELS fast)
 foreach(_case inclined janssen collapse silo drum)
   add_test(NAME validation.${_case}
     COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/contrib/validate.py ${_case}
-            --sable $<TARGET_FILE:sable-bin>
+            --sable $<TARGET_FILE:sable-bin> --jobs 2
             --runs ${CMAKE_BINARY_DIR}/validation-runs)
   set_tests_properties(validation.${_case} PROPERTIES
     LABELS validation TIMEOUT 36000)
