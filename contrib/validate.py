@@ -203,7 +203,7 @@ def janssen(args):
     fig.tight_layout()
     fig.savefig(os.path.join(DOC, "janssen.png"), dpi=120)
     rep.notes.append(
-        "A slot W = 0.1 m, mu_w = 0.4, drained slowly through a 0.0125 m orifice "
+        "A slot W = 0.1 m, mu_w = 0.4, drained slowly through a 0.025 m orifice "
         "so that the wall friction is mobilised. The stress ratio K is measured "
         "as 1 from the solution: the model's frictional stress is a shear "
         "traction on faces, so the horizontal and the vertical normal stress are "
@@ -293,21 +293,23 @@ def silo(args):
     rep = Report("silo", "Silo discharge: Beverloo scaling",
                  "contrib/validate.py silo --levels %s --jobs %d" %
                  (args.levels, args.jobs))
-    # Multiples of the coarse cell (0.0125 m): the orifice is made of whole
-    # floor faces, so a width between two multiples would be rounded. The
-    # silo is 0.2 m wide: D/W >= 3.2.
+    # The orifice is made of the coarse floor faces (0.00625 m) whose centres
+    # lie within W/2 of the axis, which is a line of vertices: W an even
+    # number of them. The silo is 0.2 m wide: D/W >= 3.2.
     widths = [0.025, 0.0375, 0.05, 0.0625]
     d, k = 0.001, 1.5
     window = (0.15, 0.45)
 
     def sets(level, W, end):
         # The orifice's neighbourhood is refined adaptively (the shear
-        # indicator): level L has cells of 0.0125 / 2^(2+L) m where the
+        # indicator): level L has cells of 0.00625 / 2^(1+L) m where the
         # grains accelerate, so the smallest orifice spans 8, 16, 32 cells.
         return ["Geometry/Silo/Orifice width=%g" % W,
-                "Mesh refinement/Initial global refinement=1",
-                "Mesh refinement/Minimum level=1",
-                "Mesh refinement/Maximum level=%d" % (2 + level),
+                "Geometry/Silo/Horizontal subdivisions=32",
+                "Geometry/Silo/Vertical subdivisions=56",
+                "Mesh refinement/Initial global refinement=0",
+                "Mesh refinement/Minimum level=0",
+                "Mesh refinement/Maximum level=%d" % (1 + level),
                 "Mesh refinement/Criteria=shear",
                 "Mesh refinement/Refinement threshold=0.01",
                 "Mesh refinement/Coarsening threshold=0.001",
@@ -318,8 +320,9 @@ def silo(args):
     for level in args.level_list:
         for W in widths:
             # The largest orifice runs until the silo holds less than 30%
-            # (its rate is then also compared between 80% and 30% fill).
-            end = 1.3 if W == widths[-1] else window[1]
+            # (its rate is then also compared between 80% and 30% fill); not
+            # at level 2, where that run alone takes 40 min.
+            end = 1.3 if W == widths[-1] and level < 2 else window[1]
             jobs.append((level, W, os.path.join(args.runs, "silo", "l%d_%g" % (level, W)),
                          sets(level, W, end)))
     # The finest (longest) runs first, so that the pool ends together.
@@ -335,7 +338,7 @@ def silo(args):
             v0 = vol[0]
             idx = [i for i in range(1, len(t)) if window[0] <= t[i] <= window[1]]
             rates.append(sum(out[i] for i in idx) / sum(dt[i] for i in idx))
-            if W == widths[-1]:
+            if W == widths[-1] and level < 2:
                 def rate(lo, hi):
                     idx = [i for i in range(1, len(t)) if lo * v0 <= vol[i] <= hi * v0]
                     return (sum(out[i] for i in idx) / sum(dt[i] for i in idx)
@@ -368,10 +371,11 @@ def silo(args):
         "2D slot in a silo 0.2 m wide filled to 0.3 m, mu(I) rheology, wall "
         "friction 0.3; k = 1.5 and d = 1 mm fixed, the exponent fitted by least "
         "squares in log-log to the mean rate over t = %g-%g s. The mesh is "
-        "0.0125 m cells refined once everywhere and adaptively (shear) to "
-        "level 2 + L around the orifice: on a uniform mesh with 2-8 cells "
-        "across the orifice the rate of the smallest one was 3x too low and "
-        "the fitted exponent 2.8." % window)
+        "0.00625 m cells refined adaptively (shear) to level 1 + L around the "
+        "orifice: on a uniform mesh with 2-8 cells across the orifice the "
+        "rate of the smallest one was 3x too low and the fitted exponent 2.8. "
+        "The rate at 80%% and 30%% fill is compared at levels 0 and 1 (at "
+        "level 2 that run alone takes 40 min)." % window)
     return rep.write() and ok
 
 

@@ -3,6 +3,9 @@
 #include <sable/core/parameters.h>
 #include <sable/mesh/geometry.h>
 
+#include <cmath>
+#include <sstream>
+
 namespace Sable
 {
   using namespace dealii;
@@ -12,8 +15,8 @@ namespace Sable
    * square orifice) of width W and height H, centred at x = 0 (and z = 0 in
    * 3D... the vertical axis is the last one). Boundary ids: 0 the side walls,
    * 1 the floor, 2 the orifice in the middle of the floor, 3 the top. The
-   * orifice is made of the floor faces whose centre lies within half its width
-   * of the axis, so its width is resolved to the coarse cell size.
+   * orifice is made of the coarse floor faces that lie within half its width
+   * of the axis; a width that is not a whole number of them is refused.
    */
   template <int dim>
   class Silo : public Geometry<dim>
@@ -34,7 +37,11 @@ namespace Sable
       prm.declare_entry("Orifice width",
                         "0.04",
                         Patterns::Double(0.),
-                        "Width of the orifice in the floor, in m.");
+                        "Width of the orifice in the middle of the floor, in "
+                        "m: a whole number of coarse floor cells (Width / "
+                        "Horizontal subdivisions) centred on the axis, so an "
+                        "even number of them when the subdivisions are even "
+                        "(a width that is not is refused, not rounded).");
       prm.declare_entry("Horizontal subdivisions",
                         "10",
                         Patterns::Integer(1),
@@ -72,6 +79,11 @@ namespace Sable
         }
       hi[dim - 1] = height_;
       GridGenerator::subdivided_hyper_rectangle(tria, reps, lo, hi);
+      // A floor face belongs to the orifice when it lies within W/2 of the
+      // axis; the orifice is then a whole number of floor faces, and a W
+      // that is not one is refused rather than rounded.
+      const double h    = width / nx;
+      double       open = 0;
       for (const auto &cell : tria.active_cell_iterators())
         for (const auto f : cell->face_indices())
           if (cell->face(f)->at_boundary())
@@ -83,13 +95,34 @@ namespace Sable
                 {
                   bool inside = true;
                   for (unsigned int d = 0; d + 1 < dim; ++d)
-                    inside = inside && std::abs(c[d]) < orifice / 2;
+                    inside = inside && std::abs(c[d]) + h / 2 <=
+                                         orifice / 2 + 1e-9 * width;
                   id = inside ? 2 : 1;
+                  if (inside)
+                    open += cell->face(f)->measure();
                 }
               else if (std::abs(c[dim - 1] - height_) < tol)
                 id = 3;
               cell->face(f)->set_boundary_id(id);
             }
+      const double wanted = std::pow(orifice, dim - 1);
+      if (std::abs(open - wanted) > 1e-6 * wanted)
+        {
+          // The widths that fit: even multiples of h when the axis is a
+          // line of vertices (nx even), odd ones otherwise.
+          const double step  = 2 * h;
+          const double first = nx % 2 == 0 ? step : h;
+          const double below =
+            std::max(first,
+                     first + step * std::floor((orifice - first) / step));
+          std::ostringstream message;
+          message << "Geometry/Silo: an orifice of width " << orifice
+                  << " m is not a whole number of floor cells centred on the "
+                     "axis (the coarse floor cells are "
+                  << h << " m wide); use for example " << below << " or "
+                  << below + step << " m.";
+          AssertThrow(false, ExcMessage(message.str()));
+        }
     }
 
     double

@@ -25,6 +25,9 @@ sable_bad_input(overfull_initial_condition "exceeds Material/Maximum packing fra
   ${_dir}/overfull.prm)
 sable_bad_input(bad_dimension "override --set <Dimension=4> does not name a valid entry and value: The string <4> does not match the given pattern"
   ${_dir}/valid.prm --set "Dimension=4")
+sable_bad_input(silo_orifice_width "orifice of width 0.04 m is not a whole number of floor cells.*use for example 0.0375 or 0.05 m"
+  ${CMAKE_SOURCE_DIR}/prm/silo_discharge/silo_discharge.prm
+  --set "Geometry/Silo/Orifice width=0.04" --set "Time stepping/End time=0.01")
 sable_bad_input(closed_domain_full "closed domain is full.*fed through the inflow boundaries 3"
   ${_dir}/closed_inflow.prm)
 
