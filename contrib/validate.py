@@ -375,7 +375,11 @@ def silo(args):
         "orifice: on a uniform mesh with 2-8 cells across the orifice the "
         "rate of the smallest one was 3x too low and the fitted exponent 2.8. "
         "The rate at 80%% and 30%% fill is compared at levels 0 and 1 (at "
-        "level 2 that run alone takes 40 min)." % window)
+        "level 2 that run alone takes 40 min). The rate rises by about 25%% "
+        "while the silo empties: the fill (at most 0.3 m) is below the "
+        "Janssen length D / (2 mu_w) = 0.33 m of this silo, so the pressure "
+        "around the orifice keeps growing with the fill instead of "
+        "saturating; a taller silo is the next thing to try." % window)
     return rep.write() and ok
 
 
