@@ -39,7 +39,11 @@ def run(sable, prm, out, sets, np_=1, reuse=False):
     for s in sets + ["Output directory=" + out, "Output/Format=none"]:
         cmd += ["--set", s]
     stamp = os.path.join(out, "command")
-    if not (reuse and os.path.exists(stamp) and open(stamp).read() == repr(cmd)):
+    same = False
+    if reuse and os.path.exists(stamp):
+        with open(stamp) as f:
+            same = f.read() == repr(cmd)
+    if not same:
         if os.path.exists(stamp):
             os.remove(stamp)
         with open(os.path.join(out, "log"), "w") as log:
@@ -375,7 +379,7 @@ def silo(args):
         "orifice: on a uniform mesh with 2-8 cells across the orifice the "
         "rate of the smallest one was 3x too low and the fitted exponent 2.8. "
         "The rate at 80%% and 30%% fill is compared at levels 0 and 1 (at "
-        "level 2 that run alone takes 40 min). The rate rises by about 25%% "
+        "level 2 that run alone takes 40 min). The rate rises by 20-24%% "
         "while the silo empties: the fill (at most 0.3 m) is below the "
         "Janssen length D / (2 mu_w) = 0.33 m of this silo, so the pressure "
         "around the orifice keeps growing with the fill instead of "

@@ -3,7 +3,9 @@
 #include <sable/core/parameters.h>
 #include <sable/mesh/geometry.h>
 
+#include <algorithm>
 #include <cmath>
+#include <iomanip>
 #include <sstream>
 
 namespace Sable
@@ -95,8 +97,8 @@ namespace Sable
                 {
                   bool inside = true;
                   for (unsigned int d = 0; d + 1 < dim; ++d)
-                    inside = inside && std::abs(c[d]) + h / 2 <=
-                                         orifice / 2 + 1e-9 * width;
+                    inside = inside &&
+                             std::abs(c[d]) + h / 2 <= orifice / 2 + 1e-6 * h;
                   id = inside ? 2 : 1;
                   if (inside)
                     open += cell->face(f)->measure();
@@ -106,7 +108,7 @@ namespace Sable
               cell->face(f)->set_boundary_id(id);
             }
       const double wanted = std::pow(orifice, dim - 1);
-      if (std::abs(open - wanted) > 1e-6 * wanted)
+      if (std::abs(open - wanted) > 1e-5 * wanted)
         {
           // The widths that fit: even multiples of h when the axis is a
           // line of vertices (nx even), odd ones otherwise.
@@ -116,11 +118,14 @@ namespace Sable
             std::max(first,
                      first + step * std::floor((orifice - first) / step));
           std::ostringstream message;
-          message << "Geometry/Silo: an orifice of width " << orifice
+          message << std::setprecision(10)
+                  << "Geometry/Silo: an orifice of width " << orifice
                   << " m is not a whole number of floor cells centred on the "
                      "axis (the coarse floor cells are "
-                  << h << " m wide); use for example " << below << " or "
-                  << below + step << " m.";
+                  << h << " m wide); use for example " << below;
+          if (below + step < width)
+            message << " or " << below + step;
+          message << " m.";
           AssertThrow(false, ExcMessage(message.str()));
         }
     }
