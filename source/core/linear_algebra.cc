@@ -6,6 +6,7 @@
 #include <Epetra_Import.h>
 #include <Epetra_MpiComm.h>
 #include <Epetra_Vector.h>
+#include <algorithm>
 #include <string>
 #include <vector>
 
@@ -52,17 +53,91 @@ namespace Sable
                            const TrilinosWrappers::MPI::Vector  &rows,
                            const TrilinosWrappers::MPI::Vector  &coupled)
   {
-    const Epetra_CrsMatrix &e    = a.trilinos_matrix();
-    const Epetra_Comm      &comm = e.Comm();
+    const Epetra_CrsMatrix &e = a.trilinos_matrix();
     AssertThrow(e.RowMap().SameAs(rows.trilinos_vector().Map()) &&
                   e.RowMap().SameAs(coupled.trilinos_vector().Map()),
                 ExcMessage("RestrictedSystem: the set vectors are not laid "
                            "out as the matrix's rows."));
     const Epetra_Vector &row_kept = *rows.trilinos_vector()(0);
+    int                  same     = same_structure(e, row_kept) ? 1 : 0, all;
+    e.Comm().MinAll(&same, &all, 1);
+    if (all == 0)
+      build_structure(e, row_kept);
+    fill_values(e, *coupled.trilinos_vector()(0));
+  }
+
+
+  namespace
+  {
+    /** Whether @p map holds the global indices @p gids on this rank, in
+     * this order (a local test: Epetra's SameAs is collective). */
+    bool
+    same_elements(const Epetra_BlockMap &map, const std::vector<int> &gids)
+    {
+      return map.NumMyElements() == int(gids.size()) &&
+             std::equal(gids.begin(), gids.end(), map.MyGlobalElements());
+    }
+  } // namespace
+
+
+  bool
+  RestrictedSystem::same_structure(const Epetra_CrsMatrix &e,
+                                   const Epetra_Vector    &row_kept) const
+  {
+    if (!balanced_map || e.NumMyRows() + 1 != int(pattern_start.size()) ||
+        e.NumMyNonzeros() != int(pattern_columns.size()) ||
+        !same_elements(e.RowMap(), pattern_rows) ||
+        !same_elements(e.ColMap(), pattern_cols))
+      return false;
+    unsigned int k = 0;
+    for (int r = 0; r < e.NumMyRows(); ++r)
+      {
+        int     n;
+        double *values;
+        int    *columns;
+        e.ExtractMyRowView(r, n, values, columns);
+        if (n != pattern_start[r + 1] - pattern_start[r] ||
+            !std::equal(columns,
+                        columns + n,
+                        pattern_columns.data() + pattern_start[r]))
+          return false;
+        if (row_kept[r] > 0.5)
+          {
+            if (k == local_rows.size() || local_rows[k] != r)
+              return false;
+            ++k;
+          }
+      }
+    return k == local_rows.size();
+  }
+
+
+  void
+  RestrictedSystem::build_structure(const Epetra_CrsMatrix &e,
+                                    const Epetra_Vector    &row_kept)
+  {
+    const Epetra_Comm &comm = e.Comm();
+    // The pattern of a, to recognise it the next time.
+    pattern_rows.assign(e.RowMap().MyGlobalElements(),
+                        e.RowMap().MyGlobalElements() +
+                          e.RowMap().NumMyElements());
+    pattern_cols.assign(e.ColMap().MyGlobalElements(),
+                        e.ColMap().MyGlobalElements() +
+                          e.ColMap().NumMyElements());
+    pattern_start.assign(1, 0);
+    pattern_columns.clear();
     local_rows.clear();
     for (int r = 0; r < e.NumMyRows(); ++r)
-      if (row_kept[r] > 0.5)
-        local_rows.push_back(r);
+      {
+        int     n;
+        double *values;
+        int    *columns;
+        e.ExtractMyRowView(r, n, values, columns);
+        pattern_columns.insert(pattern_columns.end(), columns, columns + n);
+        pattern_start.push_back(pattern_columns.size());
+        if (row_kept[r] > 0.5)
+          local_rows.push_back(r);
+      }
     int n_local = local_rows.size(), n_global = 0, end = 0;
     int status = comm.SumAll(&n_local, &n_global, 1);
     status += comm.ScanSum(&n_local, &end, 1);
@@ -78,26 +153,26 @@ namespace Sable
                               balanced_map->MaxMyGID() + 1);
     balanced_rows.compress();
 
-    // The new number of every column of a (-1: not kept) and whether it
-    // couples, from its owner.
+    // The new number of every column of a (-1: not kept), from its owner.
     Epetra_Vector number(e.RowMap());
     number.PutScalar(-1.);
     for (int k = 0; k < n_local; ++k)
       number[local_rows[k]] = offset + k;
-    const Epetra_Import to_columns(e.ColMap(), e.RowMap());
-    Epetra_Vector       column_number(e.ColMap()), column_coupled(e.ColMap());
-    status += column_number.Import(number, to_columns, Insert);
-    status +=
-      column_coupled.Import(*coupled.trilinos_vector()(0), to_columns, Insert);
-    const Epetra_Vector &row_coupled = *coupled.trilinos_vector()(0);
-    auto keep = [&](const int r, const int column, const double value) {
-      return e.GCID(column) == e.GRID(r) ||
-             (row_coupled[r] > 0.5 && column_coupled[column] > 0.5 &&
-              value != 0);
-    };
-    // (One entry more: Epetra's static profile rejects a null array, which
-    // an empty vector may give on a rank that keeps no row.)
-    std::vector<int> lengths(n_local + 1, 0);
+    to_columns = std::make_unique<Epetra_Import>(e.ColMap(), e.RowMap());
+    Epetra_Vector column_number(e.ColMap());
+    status += column_number.Import(number, *to_columns, Insert);
+
+    // Every entry of a between kept rows is kept (with the value zero where
+    // the rows do not couple), so that the pattern depends on the rows only
+    // and a new set on the same rows just refills the values. The entries
+    // are numbered in the order of the kept rows (0..n_entries-1 over all
+    // ranks); the matrix is first built with these numbers as its values,
+    // so that after the move to the balanced rows each rank knows which
+    // entry every place of its storage holds.
+    entry_start.assign(1, 0);
+    entry_position.clear();
+    entry_column.clear();
+    entry_diagonal.clear();
     for (int k = 0; k < n_local; ++k)
       {
         int     n;
@@ -105,30 +180,43 @@ namespace Sable
         int    *columns;
         e.ExtractMyRowView(local_rows[k], n, values, columns);
         for (int j = 0; j < n; ++j)
-          lengths[k] += keep(local_rows[k], columns[j], values[j]);
+          if (column_number[columns[j]] >= 0)
+            {
+              entry_position.push_back(j);
+              entry_column.push_back(columns[j]);
+              entry_diagonal.push_back(e.GCID(columns[j]) ==
+                                       e.GRID(local_rows[k]));
+            }
+        entry_start.push_back(entry_position.size());
       }
+    int n_entries = entry_position.size(), entries_end = 0;
+    status += comm.ScanSum(&n_entries, &entries_end, 1);
+    const int entry_offset = entries_end - n_entries;
+    // (One entry more: Epetra's static profile rejects a null array, which
+    // an empty vector may give on a rank that keeps no row.)
+    std::vector<int> lengths(n_local + 1, 0);
+    for (int k = 0; k < n_local; ++k)
+      lengths[k] = entry_start[k + 1] - entry_start[k];
     Epetra_CrsMatrix    natural(Copy, *natural_map, lengths.data(), true);
     std::vector<int>    kept_columns;
-    std::vector<double> kept_values;
+    std::vector<double> ids;
     for (int k = 0; k < n_local; ++k)
       {
-        const int r = local_rows[k];
-        int       n;
-        double   *values;
-        int      *columns;
-        e.ExtractMyRowView(r, n, values, columns);
+        int     n;
+        double *values;
+        int    *columns;
+        e.ExtractMyRowView(local_rows[k], n, values, columns);
         kept_columns.clear();
-        kept_values.clear();
-        for (int j = 0; j < n; ++j)
-          if (keep(r, columns[j], values[j]))
-            {
-              kept_columns.push_back(
-                static_cast<int>(column_number[columns[j]]));
-              kept_values.push_back(values[j]);
-            }
+        ids.clear();
+        for (int t = entry_start[k]; t < entry_start[k + 1]; ++t)
+          {
+            kept_columns.push_back(
+              static_cast<int>(column_number[columns[entry_position[t]]]));
+            ids.push_back(entry_offset + t);
+          }
         status += natural.InsertGlobalValues(offset + k,
                                              kept_columns.size(),
-                                             kept_values.data(),
+                                             ids.data(),
                                              kept_columns.data());
       }
     status += natural.FillComplete(*natural_map, *natural_map);
@@ -139,12 +227,57 @@ namespace Sable
     // (Epetra's fused-transfer constructor crashes when a rank keeps no
     // row: the rows move by an ordinary export.)
     Epetra_CrsMatrix balanced(Copy, *balanced_map, 0);
-    status += balanced.Export(natural, *to_balanced, Add);
+    status += balanced.Export(natural, *to_balanced, Insert);
     status += balanced.FillComplete(*balanced_map, *balanced_map);
     AssertThrow(status == 0,
                 ExcMessage("RestrictedSystem: Epetra error " +
                            std::to_string(status) + " in the export"));
-    restricted.reinit(balanced, true);
+    // deal.II's copy keeps the storage order of its source.
+    restricted.reinit(balanced, false);
+    std::vector<int> held(balanced.NumMyNonzeros() + 1);
+    for (int j = 0; j < balanced.NumMyNonzeros(); ++j)
+      held[j] = static_cast<int>(balanced[0][j]);
+    natural_entries  = std::make_unique<Epetra_Map>(-1, n_entries, 0, comm);
+    balanced_entries = std::make_unique<Epetra_Map>(
+      -1, balanced.NumMyNonzeros(), held.data(), 0, comm);
+    to_balanced_entries =
+      std::make_unique<Epetra_Export>(*natural_entries, *balanced_entries);
+  }
+
+
+  void
+  RestrictedSystem::fill_values(const Epetra_CrsMatrix &e,
+                                const Epetra_Vector    &row_coupled)
+  {
+    Epetra_Vector column_coupled(e.ColMap());
+    int status = column_coupled.Import(row_coupled, *to_columns, Insert);
+    Epetra_Vector natural(*natural_entries);
+    for (unsigned int k = 0; k < local_rows.size(); ++k)
+      {
+        const int r = local_rows[k];
+        int       n;
+        double   *values;
+        e.ExtractMyRowView(r, n, values);
+        // A row outside the coupled set keeps its diagonal only.
+        if (row_coupled[r] > 0.5)
+          for (int t = entry_start[k]; t < entry_start[k + 1]; ++t)
+            natural[t] =
+              entry_diagonal[t] || column_coupled[entry_column[t]] > 0.5 ?
+                values[entry_position[t]] :
+                0.;
+        else
+          for (int t = entry_start[k]; t < entry_start[k + 1]; ++t)
+            natural[t] = entry_diagonal[t] ? values[entry_position[t]] : 0.;
+      }
+    Epetra_Vector balanced(*balanced_entries);
+    status += balanced.Export(natural, *to_balanced_entries, Insert);
+    AssertThrow(status == 0,
+                ExcMessage("RestrictedSystem: Epetra error " +
+                           std::to_string(status) + " moving the values"));
+    Epetra_CrsMatrix &m =
+      const_cast<Epetra_CrsMatrix &>(restricted.trilinos_matrix());
+    if (m.NumMyNonzeros() > 0)
+      std::copy(&balanced[0], &balanced[0] + m.NumMyNonzeros(), m[0]);
   }
 
 

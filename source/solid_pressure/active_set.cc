@@ -173,6 +173,8 @@ namespace Sable
       TrilinosWrappers::MPI::Vector                      mask, set;
       std::unique_ptr<TrilinosWrappers::PreconditionAMG> amg;
       unsigned int                                       generation = 0;
+      /** The system of the last outer iteration on this level. */
+      RestrictedSystem system;
     };
 
     /** One level of the QP: the fine one or a Galerkin coarsening. */
@@ -271,7 +273,11 @@ namespace Sable
       const MPI_Comm                comm  = level.rhs.get_mpi_communicator();
       TrilinosWrappers::MPI::Vector lambda(level.rhs), rhs(level.rhs),
         free(level.rhs), previous(level.rhs);
-      RestrictedSystem system;
+      // The finest level keeps its system between steps: while its rows stay
+      // (those of a kept hierarchy), a new set only refills the values.
+      RestrictedSystem  local_system;
+      RestrictedSystem &system =
+        level.cache ? level.cache->system : local_system;
       for (unsigned int outer = 1; outer <= max_outer; ++outer)
         {
           level.matrix->vmult(lambda, p);

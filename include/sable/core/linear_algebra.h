@@ -4,7 +4,9 @@
 #include <deal.II/lac/trilinos_sparse_matrix.h>
 #include <deal.II/lac/trilinos_vector.h>
 
+#include <Epetra_CrsMatrix.h>
 #include <Epetra_Export.h>
+#include <Epetra_Import.h>
 #include <Epetra_Map.h>
 #include <memory>
 #include <vector>
@@ -34,6 +36,13 @@ namespace Sable
    * Rows in @p rows but not in @p coupled keep only their diagonal, so that
    * a preconditioner built for the system of a larger set (same rows) still
    * applies to the smaller one.
+   *
+   * The pattern holds every entry of the matrix between kept rows (zero
+   * where they do not couple) and is rebuilt only when the rows or the
+   * matrix's pattern change: the outer iterations of an active-set solve,
+   * the steps that keep an AMG hierarchy, and the stick-slip passes of a
+   * friction solve only refill the values. (Building it is the costly part:
+   * two matrices assembled and moved between ranks.)
    */
   class RestrictedSystem
   {
@@ -76,6 +85,38 @@ namespace Sable
     }
 
   private:
+    /** Whether @p e has the pattern and @p row_kept the rows of the last
+     * build (on this rank). */
+    bool
+    same_structure(const Epetra_CrsMatrix &e,
+                   const Epetra_Vector    &row_kept) const;
+
+    /** The pattern of the restricted matrix and the maps that move it. */
+    void
+    build_structure(const Epetra_CrsMatrix &e, const Epetra_Vector &row_kept);
+
+    /** The values of the restricted matrix from @p e and @p coupled. */
+    void
+    fill_values(const Epetra_CrsMatrix &e, const Epetra_Vector &coupled);
+
+    /**
+     * The pattern of a at the last build: the global indices of its rows
+     * and columns on this rank, its row starts and local columns.
+     */
+    std::vector<int> pattern_rows, pattern_cols, pattern_start, pattern_columns;
+    /** Columns of a from its rows' owners. */
+    std::unique_ptr<Epetra_Import> to_columns;
+    /**
+     * The kept entries of each kept row (entry_start[k] to
+     * entry_start[k+1]), as their place in a's row, their local column in
+     * a, and whether they are the diagonal.
+     */
+    std::vector<int>  entry_start, entry_position, entry_column;
+    std::vector<char> entry_diagonal;
+    /** The kept entries in that order, and where the restricted matrix
+     * stores them (on the balanced rows, in its storage order). */
+    std::unique_ptr<Epetra_Map>    natural_entries, balanced_entries;
+    std::unique_ptr<Epetra_Export> to_balanced_entries;
     /** The kept rows in the order of the ranks that own their cells. */
     std::unique_ptr<Epetra_Map> natural_map;
     /** The same numbering, an equal share on each rank. */
