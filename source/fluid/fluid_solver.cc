@@ -201,14 +201,15 @@ namespace Sable
                         Patterns::List(Patterns::Integer(0)),
                         "Boundary ids where the fluid leaves freely: zero "
                         "traction, phi (tau n - p n) = 0, so p = 0 there.");
-      prm.declare_entry("Slip boundaries",
-                        "",
-                        Patterns::List(Patterns::Integer(0)),
-                        "Boundary ids where the fluid slips (v.n = 0, no "
-                        "tangential stress). Every other id is a wall that "
-                        "moves as Boundary conditions say (rotating walls): "
-                        "no slip, or the wall function of the turbulence "
-                        "model (Turbulence/Model name).");
+      prm.declare_entry(
+        "Slip boundaries",
+        "",
+        Patterns::List(Patterns::Integer(0)),
+        "Boundary ids where the fluid slips (v.n = 0, no "
+        "tangential stress). Every other id is a wall that "
+        "moves as Boundary conditions say (rotating or sliding walls): "
+        "no slip, or the wall function of the turbulence "
+        "model (Turbulence/Model name).");
       prm.declare_entry("Driving pressure gradient",
                         "",
                         Patterns::List(Patterns::Double(), 0, 3),

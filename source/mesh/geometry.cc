@@ -55,6 +55,16 @@ namespace Sable
                       "example 0:0.3, 1:0.3): the grains slide along wall id "
                       "with a shear stress of at most mu_w p_s. Walls not "
                       "listed (and not no slip) are free-slip.");
+    prm.declare_entry(
+      "Sliding boundaries",
+      "",
+      Patterns::Anything(),
+      "Walls that slide along themselves at a constant velocity, as "
+      "id: velocity entries separated by semicolons, the velocity's dim "
+      "components separated by commas, in m/s (for example 0: 0,0.01; 1: "
+      "0,0.01). The velocity must be tangential to the wall (the boundary "
+      "does not move): checked on the mesh. A sliding wall drags the grains "
+      "through its friction (Wall friction, or no slip).");
     prm.declare_entry("Rotating boundaries",
                       "",
                       Patterns::List(Patterns::Integer(0)),
@@ -85,6 +95,28 @@ namespace Sable
                             "Boundary conditions/No slip boundaries");
     rotating_ids = parse_ids(prm.get("Rotating boundaries"),
                              "Boundary conditions/Rotating boundaries");
+    sliding_velocities.clear();
+    for (const auto &entry :
+         Utilities::split_string_list(prm.get("Sliding boundaries"), ';'))
+      {
+        const auto pair = Utilities::split_string_list(entry, ':');
+        AssertThrow(pair.size() == 2,
+                    ExcMessage("Boundary conditions/Sliding boundaries: <" +
+                               entry + "> is not of the form id: velocity."));
+        const int id = Utilities::string_to_int(pair[0]);
+        AssertThrow(id >= 0 && !contains(rotating_ids, id),
+                    ExcMessage("Boundary conditions/Sliding boundaries: id <" +
+                               pair[0] +
+                               "> is negative or also listed as rotating."));
+        const auto v =
+          parse_doubles(pair[1],
+                        dim,
+                        "Boundary conditions/Sliding boundaries, id " +
+                          pair[0]);
+        Tensor<1, dim> &w = sliding_velocities[id];
+        for (unsigned int d = 0; d < dim; ++d)
+          w[d] = v[d];
+      }
     wall_friction_coefficients.clear();
     for (const auto &entry :
          Utilities::split_string_list(prm.get("Wall friction"), ','))
@@ -158,6 +190,9 @@ namespace Sable
         v[0] = -angular_velocity * (x[1] - rotation_center[1]);
         v[1] = angular_velocity * (x[0] - rotation_center[0]);
       }
+    const auto sliding = sliding_velocities.find(id);
+    if (sliding != sliding_velocities.end())
+      v = sliding->second;
     return v;
   }
 
@@ -170,7 +205,45 @@ namespace Sable
       all.insert(all.end(), list->begin(), list->end());
     for (const auto &entry : wall_friction_coefficients)
       all.push_back(entry.first);
+    for (const auto &entry : sliding_velocities)
+      all.push_back(entry.first);
     return all;
+  }
+
+  template <int dim>
+  void
+  BoundaryConditions<dim>::check_sliding_walls(
+    const std::vector<std::pair<unsigned int, Tensor<1, dim>>> &faces,
+    const MPI_Comm                                              comm) const
+  {
+    // The largest |v.n| / |v| of each sliding id over the faces.
+    std::vector<double> worst(sliding_velocities.size(), 0.);
+    unsigned int        k = 0;
+    for (const auto &[id, v] : sliding_velocities)
+      {
+        for (const auto &[face_id, normal] : faces)
+          if (face_id == id && v.norm() > 0)
+            worst[k] = std::max(worst[k], std::abs(v * normal) / v.norm());
+        ++k;
+      }
+    Utilities::MPI::max(worst, comm, worst);
+    k = 0;
+    for (const auto &entry : sliding_velocities)
+      {
+        AssertThrow(worst[k] <= 1e-6,
+                    ExcMessage(
+                      "Boundary conditions/Sliding boundaries: the velocity "
+                      "of wall " +
+                      std::to_string(entry.first) +
+                      " is not tangential to it (|v.n| / |v| = " +
+                      std::to_string(worst[k]) +
+                      " on a face); a sliding wall cannot move the boundary."));
+        AssertThrow(kind(entry.first) == BoundaryKind::wall,
+                    ExcMessage("Boundary conditions/Sliding boundaries: id " +
+                               std::to_string(entry.first) +
+                               " is an open or inflow boundary, not a wall."));
+        ++k;
+      }
   }
 
   template class BoundaryConditions<2>;

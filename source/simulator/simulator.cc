@@ -363,10 +363,10 @@ namespace Sable
         pcout << "  Solid pressure: " << qp_parameters.solver_name
               << " ended at residual " << result.residual << " (" << result.note
               << "); trying " << qp_parameters.fallback_name << std::endl;
-        pressure_vector        = warm;
+        pressure_vector               = warm;
         const unsigned int its        = result.iterations;
         const unsigned int linear_its = result.linear_iterations;
-        result = qp_fallback->solve(qp, pressure_vector);
+        result                        = qp_fallback->solve(qp, pressure_vector);
         result.iterations += its;
         result.linear_iterations += linear_its;
         result.note = "fallback " + qp_parameters.fallback_name;
@@ -683,6 +683,12 @@ namespace Sable
         {
           triangulation.refine_global(refinement.initial_global_refinement);
           rebuild();
+          {
+            std::vector<std::pair<unsigned int, Tensor<1, dim>>> faces;
+            for (const auto &f : fv.boundary_faces)
+              faces.emplace_back(f.id, f.normal);
+            boundary_conditions.check_sliding_walls(faces, comm);
+          }
           set_initial_condition();
           // Share the grains, not only the cells, between the ranks.
           if (Utilities::MPI::n_mpi_processes(comm) > 1 &&

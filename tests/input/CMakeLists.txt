@@ -30,6 +30,12 @@ sable_bad_input(silo_orifice_width "orifice of width 0.04 m is not a whole numbe
   --set "Geometry/Silo/Orifice width=0.04" --set "Time stepping/End time=0.01")
 sable_bad_input(closed_domain_full "closed domain is full.*fed through the inflow boundaries 3"
   ${_dir}/closed_inflow.prm)
+sable_bad_input(sliding_wall_normal "velocity of wall 2 is not tangential to it"
+  ${CMAKE_SOURCE_DIR}/tests/friction/sliding_floor.prm
+  --set "Boundary conditions/Sliding boundaries=2: 0.6,0.8")
+sable_bad_input(sliding_wall_components "Sliding boundaries, id 2.*2"
+  ${CMAKE_SOURCE_DIR}/tests/friction/sliding_floor.prm
+  --set "Boundary conditions/Sliding boundaries=2: 1")
 
 # The fluid's entries.
 set(_fluid ${CMAKE_SOURCE_DIR}/prm/settling/settling.prm)

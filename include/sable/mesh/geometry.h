@@ -1,6 +1,7 @@
 #ifndef sable_mesh_geometry_h
 #define sable_mesh_geometry_h
 
+#include <deal.II/base/mpi.h>
 #include <deal.II/base/parameter_handler.h>
 #include <deal.II/base/point.h>
 #include <deal.II/base/tensor.h>
@@ -10,6 +11,7 @@
 
 #include <map>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace Sable
@@ -59,7 +61,7 @@ namespace Sable
 
   /**
    * What happens on each boundary id: walls (slip unless listed as no slip,
-   * moving when listed as rotating), open boundaries and inflow.
+   * moving when listed as rotating or sliding), open boundaries and inflow.
    */
   template <int dim>
   class BoundaryConditions
@@ -85,7 +87,10 @@ namespace Sable
     double
     wall_friction(const dealii::types::boundary_id id) const;
 
-    /** The velocity of wall @p id at @p x, in m/s (rotation about an axis). */
+    /**
+     * The velocity of wall @p id at @p x, in m/s (rotation about an axis, or
+     * a constant sliding velocity).
+     */
     dealii::Tensor<1, dim>
     wall_velocity(const dealii::types::boundary_id id,
                   const dealii::Point<dim>        &x) const;
@@ -106,11 +111,22 @@ namespace Sable
     std::vector<unsigned int>
     named_ids() const;
 
+    /**
+     * Throws unless every sliding wall's velocity is tangential to its
+     * faces, given as (boundary id, unit normal) of the faces on this rank,
+     * and every sliding id is a wall.
+     */
+    void
+    check_sliding_walls(
+      const std::vector<std::pair<unsigned int, dealii::Tensor<1, dim>>> &faces,
+      const MPI_Comm comm) const;
+
   private:
     std::vector<unsigned int> open_ids, inflow_ids, no_slip_ids, rotating_ids;
-    std::map<unsigned int, double> wall_friction_coefficients;
-    double                         angular_velocity = 0;
-    dealii::Point<dim>             rotation_center;
+    std::map<unsigned int, double>                 wall_friction_coefficients;
+    std::map<unsigned int, dealii::Tensor<1, dim>> sliding_velocities;
+    double                                         angular_velocity = 0;
+    dealii::Point<dim>                             rotation_center;
   };
 } // namespace Sable
 
