@@ -84,30 +84,28 @@ namespace Sable
   RestrictedSystem::same_structure(const Epetra_CrsMatrix &e,
                                    const Epetra_Vector    &row_kept) const
   {
-    if (!balanced_map || e.NumMyRows() + 1 != int(pattern_start.size()) ||
-        e.NumMyNonzeros() != int(pattern_columns.size()) ||
-        !same_elements(e.RowMap(), pattern_rows) ||
+    if (!balanced_map || !same_elements(e.RowMap(), pattern_rows) ||
         !same_elements(e.ColMap(), pattern_cols))
       return false;
+    // The same kept rows, and the same columns in each (the refill reads
+    // only those rows of a).
     unsigned int k = 0;
     for (int r = 0; r < e.NumMyRows(); ++r)
-      {
-        int     n;
-        double *values;
-        int    *columns;
-        e.ExtractMyRowView(r, n, values, columns);
-        if (n != pattern_start[r + 1] - pattern_start[r] ||
-            !std::equal(columns,
-                        columns + n,
-                        pattern_columns.data() + pattern_start[r]))
-          return false;
-        if (row_kept[r] > 0.5)
-          {
-            if (k == local_rows.size() || local_rows[k] != r)
-              return false;
-            ++k;
-          }
-      }
+      if (row_kept[r] > 0.5)
+        {
+          if (k == local_rows.size() || local_rows[k] != r)
+            return false;
+          int     n;
+          double *values;
+          int    *columns;
+          e.ExtractMyRowView(r, n, values, columns);
+          if (n != pattern_start[k + 1] - pattern_start[k] ||
+              !std::equal(columns,
+                          columns + n,
+                          pattern_columns.data() + pattern_start[k]))
+            return false;
+          ++k;
+        }
     return k == local_rows.size();
   }
 
@@ -128,16 +126,16 @@ namespace Sable
     pattern_columns.clear();
     local_rows.clear();
     for (int r = 0; r < e.NumMyRows(); ++r)
-      {
-        int     n;
-        double *values;
-        int    *columns;
-        e.ExtractMyRowView(r, n, values, columns);
-        pattern_columns.insert(pattern_columns.end(), columns, columns + n);
-        pattern_start.push_back(pattern_columns.size());
-        if (row_kept[r] > 0.5)
+      if (row_kept[r] > 0.5)
+        {
+          int     n;
+          double *values;
+          int    *columns;
+          e.ExtractMyRowView(r, n, values, columns);
+          pattern_columns.insert(pattern_columns.end(), columns, columns + n);
+          pattern_start.push_back(pattern_columns.size());
           local_rows.push_back(r);
-      }
+        }
     int n_local = local_rows.size(), n_global = 0, end = 0;
     int status = comm.SumAll(&n_local, &n_global, 1);
     status += comm.ScanSum(&n_local, &end, 1);
@@ -242,6 +240,8 @@ namespace Sable
       -1, balanced.NumMyNonzeros(), held.data(), 0, comm);
     to_balanced_entries =
       std::make_unique<Epetra_Export>(*natural_entries, *balanced_entries);
+    natural_values  = std::make_unique<Epetra_Vector>(*natural_entries);
+    balanced_values = std::make_unique<Epetra_Vector>(*balanced_entries);
   }
 
 
@@ -251,7 +251,7 @@ namespace Sable
   {
     Epetra_Vector column_coupled(e.ColMap());
     int status = column_coupled.Import(row_coupled, *to_columns, Insert);
-    Epetra_Vector natural(*natural_entries);
+    Epetra_Vector &natural = *natural_values;
     for (unsigned int k = 0; k < local_rows.size(); ++k)
       {
         const int r = local_rows[k];
@@ -269,7 +269,7 @@ namespace Sable
           for (int t = entry_start[k]; t < entry_start[k + 1]; ++t)
             natural[t] = entry_diagonal[t] ? values[entry_position[t]] : 0.;
       }
-    Epetra_Vector balanced(*balanced_entries);
+    Epetra_Vector &balanced = *balanced_values;
     status += balanced.Export(natural, *to_balanced_entries, Insert);
     AssertThrow(status == 0,
                 ExcMessage("RestrictedSystem: Epetra error " +

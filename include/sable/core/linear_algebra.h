@@ -8,6 +8,7 @@
 #include <Epetra_Export.h>
 #include <Epetra_Import.h>
 #include <Epetra_Map.h>
+#include <Epetra_Vector.h>
 #include <memory>
 #include <vector>
 
@@ -101,7 +102,8 @@ namespace Sable
 
     /**
      * The pattern of a at the last build: the global indices of its rows
-     * and columns on this rank, its row starts and local columns.
+     * and columns on this rank, and the starts and local columns of its
+     * kept rows.
      */
     std::vector<int> pattern_rows, pattern_cols, pattern_start, pattern_columns;
     /** Columns of a from its rows' owners. */
@@ -117,6 +119,8 @@ namespace Sable
      * stores them (on the balanced rows, in its storage order). */
     std::unique_ptr<Epetra_Map>    natural_entries, balanced_entries;
     std::unique_ptr<Epetra_Export> to_balanced_entries;
+    /** The values on both (kept: a refill allocates nothing). */
+    std::unique_ptr<Epetra_Vector> natural_values, balanced_values;
     /** The kept rows in the order of the ranks that own their cells. */
     std::unique_ptr<Epetra_Map> natural_map;
     /** The same numbering, an equal share on each rank. */
