@@ -136,7 +136,7 @@ def inclined(args):
             s = run(args.sable, prm,
                     os.path.join(args.runs, "inclined", "l%d_%.1f" % (level, th)),
                     [gravity(th), "Mesh refinement/Initial global refinement=%d" % level,
-                     "Time stepping/End time=0.4"], args.np)
+                     "Time stepping/End time=0.4"], args.np, args.reuse)
             t, v = s["time"], s["region_velocity_x"]
             # Mean acceleration over the second half of the run.
             i = next(k for k, x in enumerate(t) if x >= 0.2)
@@ -168,6 +168,23 @@ def janssen_pressure(z, W=0.1, mu_w=0.4, K=1.0, rho_b=0.6 * 2500):
     return rho_b * G * W / (2 * mu_w * K) * (1 - math.exp(-2 * mu_w * K * z / W))
 
 
+def fit_janssen_k(zs, ps, lo=0.2, hi=5.0):
+    """The K of the Janssen curve nearest to the points (zs, ps) in the least
+    squares of the relative errors (golden-section search on log K)."""
+    def cost(logk):
+        k = math.exp(logk)
+        return sum((p / janssen_pressure(z, K=k) - 1) ** 2 for z, p in zip(zs, ps))
+    a, b = math.log(lo), math.log(hi)
+    r = (math.sqrt(5) - 1) / 2
+    for _ in range(100):
+        c, d = b - r * (b - a), a + r * (b - a)
+        if cost(c) < cost(d):
+            b = d
+        else:
+            a = c
+    return math.exp(0.5 * (a + b))
+
+
 def janssen(args):
     """Base pressure against fill height in a slow discharge."""
     prm = os.path.join(TOP, "prm", "janssen_silo", "janssen_silo.prm")
@@ -185,7 +202,7 @@ def janssen(args):
                     ["Initial condition/Box/Upper corner=0.05,%g" % H,
                      "Mesh refinement/Initial global refinement=%d" % level,
                      "Postprocess/Region average/Upper corner=-0.0125,%g" % h,
-                     "Time stepping/End time=0.2"], args.np)
+                     "Time stepping/End time=0.2"], args.np, args.reuse)
             # Average over 0.1-0.2 s of the discharge; the fill height from
             # the solid volume in the slot (0.1 m wide, packed).
             idx = [k for k, t in enumerate(s["time"]) if t >= 0.1]
@@ -196,7 +213,12 @@ def janssen(args):
             # The region's centroid is h/2 above the floor.
             ok &= rep.add("p_base at fill %.3f m (Pa), level %d" % (z, level), p,
                           janssen_pressure(z - h / 2), 0.10)
-        ax.plot(zs, ps, "o", label="Sable, level %d" % level)
+        # K measured from the solution: the stress ratio whose Janssen curve
+        # fits the measured base pressures best (least squares).
+        K = fit_janssen_k([z - h / 2 for z in zs], ps)
+        ok &= rep.add("stress ratio K fitted to p_base(z), level %d" % level,
+                      K, 1.0, 0.10)
+        ax.plot(zs, ps, "o", label="Sable, level %d (fitted K = %.2f)" % (level, K))
     z = [0.005 * k for k in range(1, 70)]
     ax.plot(z, [janssen_pressure(x) for x in z], "k-", label="Janssen, K = 1")
     ax.plot(z, [0.6 * 2500 * G * x for x in z], "k:", label="hydrostatic")
@@ -208,11 +230,14 @@ def janssen(args):
     fig.savefig(os.path.join(DOC, "janssen.png"), dpi=120)
     rep.notes.append(
         "A slot W = 0.1 m, mu_w = 0.4, drained slowly through a 0.025 m orifice "
-        "so that the wall friction is mobilised. The stress ratio K is measured "
-        "as 1 from the solution: the model's frictional stress is a shear "
-        "traction on faces, so the horizontal and the vertical normal stress are "
-        "both p_s. The base pressure is the mean p_s of the bottom cell layer "
-        "beside the orifice over 0.1-0.2 s of discharge.")
+        "so that the wall friction is mobilised. The base pressure is the mean "
+        "p_s of the bottom cell layer beside the orifice over 0.1-0.2 s of "
+        "discharge, compared with Janssen's curve for K = 1 (the model's "
+        "normal stress is p_s in every direction: its frictional stress is a "
+        "traction on faces, with no deviatoric normal part). K is also "
+        "measured from the solution: the K whose Janssen curve fits the four "
+        "base pressures of a level best (least squares of the relative "
+        "errors).")
     return rep.write() and ok
 
 
