@@ -182,7 +182,11 @@ def fit_janssen_k(zs, ps, lo=0.2, hi=5.0):
             b = d
         else:
             a = c
-    return math.exp(0.5 * (a + b))
+    k = math.exp(0.5 * (a + b))
+    if not lo * 1.01 < k < hi / 1.01:
+        raise RuntimeError("fitted Janssen K = %g is at the end of its bracket "
+                           "[%g, %g]" % (k, lo, hi))
+    return k
 
 
 def janssen(args):

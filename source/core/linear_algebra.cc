@@ -84,7 +84,7 @@ namespace Sable
   RestrictedSystem::same_structure(const Epetra_CrsMatrix &e,
                                    const Epetra_Vector    &row_kept) const
   {
-    if (!balanced_map || !same_elements(e.RowMap(), pattern_rows) ||
+    if (!built || !same_elements(e.RowMap(), pattern_rows) ||
         !same_elements(e.ColMap(), pattern_cols))
       return false;
     // The same kept rows, and the same columns in each (the refill reads
@@ -115,6 +115,8 @@ namespace Sable
                                     const Epetra_Vector    &row_kept)
   {
     const Epetra_Comm &comm = e.Comm();
+    // Not valid until the end (should anything below throw).
+    built = false;
     // The pattern of a, to recognise it the next time.
     pattern_rows.assign(e.RowMap().MyGlobalElements(),
                         e.RowMap().MyGlobalElements() +
@@ -232,6 +234,7 @@ namespace Sable
                            std::to_string(status) + " in the export"));
     // deal.II's copy keeps the storage order of its source.
     restricted.reinit(balanced, false);
+    // (One more: a non-null array for a rank that keeps no row.)
     std::vector<int> held(balanced.NumMyNonzeros() + 1);
     for (int j = 0; j < balanced.NumMyNonzeros(); ++j)
       held[j] = static_cast<int>(balanced[0][j]);
@@ -242,6 +245,7 @@ namespace Sable
       std::make_unique<Epetra_Export>(*natural_entries, *balanced_entries);
     natural_values  = std::make_unique<Epetra_Vector>(*natural_entries);
     balanced_values = std::make_unique<Epetra_Vector>(*balanced_entries);
+    built           = true;
   }
 
 
@@ -276,6 +280,8 @@ namespace Sable
                            std::to_string(status) + " moving the values"));
     Epetra_CrsMatrix &m =
       const_cast<Epetra_CrsMatrix &>(restricted.trilinos_matrix());
+    Assert(m.StorageOptimized() && balanced.MyLength() == m.NumMyNonzeros(),
+           ExcInternalError());
     if (m.NumMyNonzeros() > 0)
       std::copy(&balanced[0], &balanced[0] + m.NumMyNonzeros(), m[0]);
   }

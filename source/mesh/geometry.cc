@@ -63,8 +63,10 @@ namespace Sable
       "id: velocity entries separated by semicolons, the velocity's dim "
       "components separated by commas, in m/s (for example 0: 0,0.01; 1: "
       "0,0.01). The velocity must be tangential to the wall (the boundary "
-      "does not move): checked on the mesh. A sliding wall drags the grains "
-      "through its friction (Wall friction, or no slip).");
+      "does not move): checked on the mesh, to 1e-6 of its magnitude. A "
+      "sliding wall drags the grains through its friction (Wall friction, or "
+      "no slip; a wall with neither does nothing to them) and is the wall "
+      "velocity of the fluid (unless listed in Fluid/Slip boundaries).");
     prm.declare_entry("Rotating boundaries",
                       "",
                       Patterns::List(Patterns::Integer(0)),
@@ -103,11 +105,21 @@ namespace Sable
         AssertThrow(pair.size() == 2,
                     ExcMessage("Boundary conditions/Sliding boundaries: <" +
                                entry + "> is not of the form id: velocity."));
-        const int id = Utilities::string_to_int(pair[0]);
-        AssertThrow(id >= 0 && !contains(rotating_ids, id),
+        int id = -1;
+        try
+          {
+            id = Utilities::string_to_int(pair[0]);
+          }
+        catch (...)
+          {}
+        AssertThrow(id >= 0 && !contains(rotating_ids, id) &&
+                      sliding_velocities.count(id) == 0 &&
+                      kind(id) == BoundaryKind::wall,
                     ExcMessage("Boundary conditions/Sliding boundaries: id <" +
                                pair[0] +
-                               "> is negative or also listed as rotating."));
+                               "> is not a boundary id, is listed twice, is "
+                               "also rotating, or is an open or inflow "
+                               "boundary."));
         const auto v =
           parse_doubles(pair[1],
                         dim,
@@ -238,10 +250,6 @@ namespace Sable
                       " is not tangential to it (|v.n| / |v| = " +
                       std::to_string(worst[k]) +
                       " on a face); a sliding wall cannot move the boundary."));
-        AssertThrow(kind(entry.first) == BoundaryKind::wall,
-                    ExcMessage("Boundary conditions/Sliding boundaries: id " +
-                               std::to_string(entry.first) +
-                               " is an open or inflow boundary, not a wall."));
         ++k;
       }
   }

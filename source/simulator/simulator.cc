@@ -683,12 +683,6 @@ namespace Sable
         {
           triangulation.refine_global(refinement.initial_global_refinement);
           rebuild();
-          {
-            std::vector<std::pair<unsigned int, Tensor<1, dim>>> faces;
-            for (const auto &f : fv.boundary_faces)
-              faces.emplace_back(f.id, f.normal);
-            boundary_conditions.check_sliding_walls(faces, comm);
-          }
           set_initial_condition();
           // Share the grains, not only the cells, between the ranks.
           if (Utilities::MPI::n_mpi_processes(comm) > 1 &&
@@ -711,6 +705,12 @@ namespace Sable
               set_initial_condition();
             }
         }
+      // On the mesh the run goes on with, fresh or resumed (whose prm may
+      // have changed).
+      std::vector<std::pair<unsigned int, Tensor<1, dim>>> faces;
+      for (const auto &f : fv.boundary_faces)
+        faces.emplace_back(f.id, f.normal);
+      boundary_conditions.check_sliding_walls(faces, comm);
     }
     const std::string statistics_file =
       root ? run_parameters.output_directory + "/statistics.csv" : "";

@@ -33,6 +33,9 @@ sable_bad_input(closed_domain_full "closed domain is full.*fed through the inflo
 sable_bad_input(sliding_wall_normal "velocity of wall 2 is not tangential to it"
   ${CMAKE_SOURCE_DIR}/tests/friction/sliding_floor.prm
   --set "Boundary conditions/Sliding boundaries=2: 0.6,0.8")
+sable_bad_input(sliding_wall_twice "id <2> is not a boundary id, is listed twice"
+  ${CMAKE_SOURCE_DIR}/tests/friction/sliding_floor.prm
+  --set "Boundary conditions/Sliding boundaries=2: 1,0\;2: 0.5,0")
 sable_bad_input(sliding_wall_components "Sliding boundaries, id 2.*2"
   ${CMAKE_SOURCE_DIR}/tests/friction/sliding_floor.prm
   --set "Boundary conditions/Sliding boundaries=2: 1")

@@ -43,7 +43,10 @@ namespace Sable
    * matrix's pattern change: the outer iterations of an active-set solve,
    * the steps that keep an AMG hierarchy, and the stick-slip passes of a
    * friction solve only refill the values. (Building it is the costly part:
-   * two matrices assembled and moved between ranks.)
+   * two matrices assembled and moved between ranks.) The entries kept as
+   * zero cost in products and smoother sweeps: a padding layer's rows carry
+   * a full stencil of zeros; ML's aggregation drops them (its thresholds
+   * compare |a_ij| with the diagonals).
    */
   class RestrictedSystem
   {
@@ -51,14 +54,21 @@ namespace Sable
     /**
      * Builds the system of @p a on @p rows (owned entries of a vector on
      * the rows of @p a, 1 or 0), with the couplings between rows where
-     * @p coupled is 1. @p coupled must be 0 outside @p rows.
+     * @p coupled is 1. @p coupled must be 0 outside @p rows. Collective.
+     * When the rows and the pattern of @p a on them are those of the last
+     * call, only the values are refilled; otherwise the pattern, the maps
+     * and the matrix object are new.
      */
     void
     reinit(const dealii::TrilinosWrappers::SparseMatrix &a,
            const dealii::TrilinosWrappers::MPI::Vector  &rows,
            const dealii::TrilinosWrappers::MPI::Vector  &coupled);
 
-    /** The restricted matrix. */
+    /**
+     * The restricted matrix. Callers may change its values (not its
+     * pattern); the next reinit() overwrites them, so a scaling is to be
+     * redone after each.
+     */
     dealii::TrilinosWrappers::SparseMatrix &
     matrix()
     {
@@ -119,7 +129,9 @@ namespace Sable
      * stores them (on the balanced rows, in its storage order). */
     std::unique_ptr<Epetra_Map>    natural_entries, balanced_entries;
     std::unique_ptr<Epetra_Export> to_balanced_entries;
-    /** The values on both (kept: a refill allocates nothing). */
+    /** Whether the members below describe a complete build. */
+    bool built = false;
+    /** The values on both (kept between refills). */
     std::unique_ptr<Epetra_Vector> natural_values, balanced_values;
     /** The kept rows in the order of the ranks that own their cells. */
     std::unique_ptr<Epetra_Map> natural_map;

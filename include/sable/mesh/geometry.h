@@ -113,8 +113,8 @@ namespace Sable
 
     /**
      * Throws unless every sliding wall's velocity is tangential to its
-     * faces, given as (boundary id, unit normal) of the faces on this rank,
-     * and every sliding id is a wall.
+     * faces, given as (boundary id, unit normal) of the faces on this rank.
+     * Collective over @p comm.
      */
     void
     check_sliding_walls(
