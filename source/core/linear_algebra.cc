@@ -202,16 +202,12 @@ namespace Sable
     std::vector<double> ids;
     for (int k = 0; k < n_local; ++k)
       {
-        int     n;
-        double *values;
-        int    *columns;
-        e.ExtractMyRowView(local_rows[k], n, values, columns);
         kept_columns.clear();
         ids.clear();
         for (int t = entry_start[k]; t < entry_start[k + 1]; ++t)
           {
             kept_columns.push_back(
-              static_cast<int>(column_number[columns[entry_position[t]]]));
+              static_cast<int>(column_number[entry_column[t]]));
             ids.push_back(entry_offset + t);
           }
         status += natural.InsertGlobalValues(offset + k,
