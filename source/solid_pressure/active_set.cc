@@ -269,8 +269,9 @@ namespace Sable
                 TrilinosWrappers::MPI::Vector &p,
                 QPResult                      &result)
     {
-      const IndexSet               &owned = level.rhs.locally_owned_elements();
-      const MPI_Comm                comm  = level.rhs.get_mpi_communicator();
+      const unsigned int            n_local = level.rhs.locally_owned_size();
+      const MPI_Comm                comm    = level.rhs.get_mpi_communicator();
+      Assert(p.locally_owned_size() == n_local, ExcInternalError());
       TrilinosWrappers::MPI::Vector lambda(level.rhs), rhs(level.rhs),
         free(level.rhs), previous(level.rhs);
       // The finest level keeps its system between steps: while its rows stay
@@ -288,19 +289,28 @@ namespace Sable
           previous             = free;
           unsigned int changes = 0, n_free = 0;
           double       largest = 0;
-          for (const auto i : owned)
-            {
-              const bool in =
-                p[i] - lambda[i] / level.diagonal[i] > 0 ||
-                (packed && outer == 1 &&
-                 level.rhs[i] > -packed_guess * level.volume_scale[i]);
-              free[i] = in ? 1. : 0.;
-              changes += in != (previous[i] > 0.5);
-              n_free += in;
-              if (in)
-                largest =
-                  std::max(largest, static_cast<double>(level.diagonal[i]));
-            }
+          // (Through the local storage: these loops run over every cell in
+          // each iteration, and a global-index lookup per entry cost more
+          // than the arithmetic.)
+          {
+            const double *const pp = p.begin(), *const lp = lambda.begin(),
+                                *const dp = level.diagonal.begin(),
+                                *const bp = level.rhs.begin(),
+                                *const vp = level.volume_scale.begin(),
+                                *const was = previous.begin();
+            double *const fp = free.begin();
+            for (unsigned int k = 0; k < n_local; ++k)
+              {
+                const bool in =
+                  pp[k] - lp[k] / dp[k] > 0 ||
+                  (packed && outer == 1 && bp[k] > -packed_guess * vp[k]);
+                fp[k] = in ? 1. : 0.;
+                changes += in != (was[k] > 0.5);
+                n_free += in;
+                if (in)
+                  largest = std::max(largest, dp[k]);
+              }
+          }
           free.compress(VectorOperation::insert);
           changes = Utilities::MPI::sum(changes, comm);
           n_free  = Utilities::MPI::sum(n_free, comm);
@@ -333,12 +343,14 @@ namespace Sable
           bool            reuse = false;
           if (c && c->amg)
             {
-              unsigned int differ = 0, outside = 0;
-              for (const auto i : owned)
+              unsigned int        differ = 0, outside = 0;
+              const double *const fp = free.begin(), *const sp = c->set.begin(),
+                                  *const mp = c->mask.begin();
+              for (unsigned int k = 0; k < n_local; ++k)
                 {
-                  const bool now = free[i] > 0.5;
-                  differ += now != (c->set[i] > 0.5);
-                  outside += now && !(c->mask[i] > 0.5);
+                  const bool now = fp[k] > 0.5;
+                  differ += now != (sp[k] > 0.5);
+                  outside += now && !(mp[k] > 0.5);
                 }
               reuse = Utilities::MPI::sum(outside, comm) == 0 &&
                       Utilities::MPI::sum(differ, comm) <=
@@ -355,8 +367,12 @@ namespace Sable
           // scaled, 16-19 at every size (doc/performance.md).
           const double scale = largest > 0 ? 1. / largest : 1.;
           system.matrix() *= scale;
-          for (const auto i : owned)
-            rhs[i] = free[i] > 0.5 ? scale * level.rhs[i] : 0.;
+          {
+            const double *const fp = free.begin(), *const bp = level.rhs.begin();
+            double *const       rp = rhs.begin();
+            for (unsigned int k = 0; k < n_local; ++k)
+              rp[k] = fp[k] > 0.5 ? scale * bp[k] : 0.;
+          }
           rhs.compress(VectorOperation::insert);
           TrilinosWrappers::MPI::Vector x = system.vector(),
                                         b = system.vector();
@@ -422,8 +438,12 @@ namespace Sable
           p = 0;
           system.extend(x, p);
           // (The padding layer's rows hold what CG left there, about 0.)
-          for (const auto i : owned)
-            p[i] = free[i] > 0.5 ? std::max(static_cast<double>(p[i]), 0.) : 0.;
+          {
+            const double *const fp = free.begin();
+            double *const       pp = p.begin();
+            for (unsigned int k = 0; k < n_local; ++k)
+              pp[k] = fp[k] > 0.5 ? std::max(pp[k], 0.) : 0.;
+          }
           p.compress(VectorOperation::insert);
           result.iterations = outer;
         }

@@ -6,6 +6,9 @@
 
 #include <sable/mesh/finite_volume_geometry.h>
 
+#include <Epetra_Import.h>
+
+#include <memory>
 #include <vector>
 
 namespace Sable
@@ -22,23 +25,49 @@ namespace Sable
     void
     reinit(const FiniteVolumeGeometry<dim> &geometry, const MPI_Comm comm)
     {
-      this->geometry = &geometry;
       owned.reinit(geometry.owned_dofs, comm);
       ghosted.reinit(geometry.owned_dofs, geometry.relevant_dofs, comm);
+      // The import plan, made once: an assignment of the owned vector to the
+      // ghosted one builds a new plan (a collective set-up) every time.
+      importer = std::make_unique<Epetra_Import>(
+        ghosted.trilinos_vector().Map(), owned.trilinos_vector().Map());
+      // Local positions, found once: the copies below run every step over
+      // every cell, and a lookup of the global index per entry cost as much
+      // as the exchange itself.
+      owned_cell.clear();
+      owned_position.clear();
+      ghost_cell.clear();
+      ghost_position.clear();
+      const Epetra_BlockMap &ghost_map = ghosted.trilinos_vector().Map();
+      for (unsigned int c = 0; c < geometry.cells.size(); ++c)
+        if (geometry.cells[c].owned)
+          {
+            owned_cell.push_back(c);
+            owned_position.push_back(
+              geometry.owned_dofs.index_within_set(geometry.cells[c].dof));
+          }
+        else
+          {
+            ghost_cell.push_back(c);
+            ghost_position.push_back(ghost_map.LID(
+              static_cast<dealii::TrilinosWrappers::types::int_type>(
+                geometry.cells[c].dof)));
+          }
     }
 
     /** Fill the ghost entries of @p values from their owners. */
     void
     update(std::vector<double> &values)
     {
-      for (unsigned int c = 0; c < values.size(); ++c)
-        if (geometry->cells[c].owned)
-          owned[geometry->cells[c].dof] = values[c];
-      owned.compress(dealii::VectorOperation::insert);
-      ghosted = owned;
-      for (unsigned int c = 0; c < values.size(); ++c)
-        if (!geometry->cells[c].owned)
-          values[c] = ghosted[geometry->cells[c].dof];
+      double *const out = owned.begin();
+      for (std::size_t k = 0; k < owned_cell.size(); ++k)
+        out[owned_position[k]] = values[owned_cell[k]];
+      const int ierr = ghosted.trilinos_vector().Import(
+        owned.trilinos_vector(), *importer, Insert);
+      AssertThrow(ierr == 0, dealii::ExcTrilinosError(ierr));
+      const double *const in = ghosted.trilinos_vector()[0];
+      for (std::size_t k = 0; k < ghost_cell.size(); ++k)
+        values[ghost_cell[k]] = in[ghost_position[k]];
     }
 
     /** The same for every component of a vector field. */
@@ -57,8 +86,12 @@ namespace Sable
     }
 
   private:
-    const FiniteVolumeGeometry<dim>      *geometry = nullptr;
     dealii::TrilinosWrappers::MPI::Vector owned, ghosted;
+    std::unique_ptr<Epetra_Import>        importer;
+    /** The owned and the ghost cells, and their entries in owned's local
+     * storage and in ghosted's (owned and ghost entries). */
+    std::vector<unsigned int> owned_cell, ghost_cell;
+    std::vector<int>          owned_position, ghost_position;
   };
 } // namespace Sable
 
