@@ -239,6 +239,13 @@ namespace Sable
     // half of a drum costs nothing here.
     TrilinosWrappers::MPI::Vector x(geometry.owned_dofs, comm), rhs[dim],
       coupled(geometry.owned_dofs, comm);
+    // Each owned cell's entry in the local storage of these vectors (the
+    // copies below run dim times per pass; a global-index lookup per entry
+    // cost more than the copy).
+    std::vector<int> position(n, -1);
+    for (unsigned int c = 0; c < n; ++c)
+      if (cells[c].owned)
+        position[c] = geometry.owned_dofs.index_within_set(cells[c].dof);
     for (unsigned int d = 0; d < dim; ++d)
       rhs[d].reinit(geometry.owned_dofs, comm);
     {
@@ -250,9 +257,10 @@ namespace Sable
       for (unsigned int j = 0; j < nb; ++j)
         if (wall_bound[j] > 0)
           touched[geometry.boundary_faces[j].a] = 1;
+      double *const mark = coupled.begin();
       for (unsigned int c = 0; c < n; ++c)
         if (cells[c].owned && touched[c])
-          coupled[cells[c].dof] = 1.;
+          mark[position[c]] = 1.;
       coupled.compress(VectorOperation::insert);
     }
     const std::vector<Tensor<1, dim>> v_star(velocity);
@@ -305,7 +313,7 @@ namespace Sable
             {
               matrix.add(cells[c].dof, cells[c].dof, diag[c]);
               for (unsigned int d = 0; d < dim; ++d)
-                rhs[d][cells[c].dof] = force[c][d];
+                rhs[d].begin()[position[c]] = force[c][d];
             }
         matrix.compress(VectorOperation::add);
         for (unsigned int d = 0; d < dim; ++d)
@@ -340,7 +348,7 @@ namespace Sable
           {
             for (unsigned int c = 0; c < n; ++c)
               if (cells[c].owned)
-                x[cells[c].dof] = velocity[c][d];
+                x.begin()[position[c]] = velocity[c][d];
             x.compress(VectorOperation::insert);
             TrilinosWrappers::MPI::Vector xs = system.vector(),
                                           bs = system.vector();
@@ -375,7 +383,7 @@ namespace Sable
             system.extend(xs, x);
             for (unsigned int c = 0; c < n; ++c)
               if (cells[c].owned)
-                velocity[c][d] = x[cells[c].dof];
+                velocity[c][d] = x.begin()[position[c]];
           }
         exchange.update(velocity);
 
