@@ -1,0 +1,72 @@
+#!/usr/bin/env python3
+"""Compare two (or more) builds of sable-benchmark on one mesh size, fairly on
+a machine whose speed drifts: runs every build on 1 and on 2 ranks in turn,
+--rounds times, and prints the least time of every column per build and rank
+count, with the 1 -> 2 rank speed-up of a step (transport + AS warm).
+
+    contrib/benchmark/compare_builds.py --cells 262144 \\
+        old=/tmp/base/build/sable-benchmark new=build/sable-benchmark
+"""
+import argparse
+import math
+import os
+import subprocess
+import sys
+
+COLUMNS = ["transport", "assemble", "AMG setup", "CG", "AS warm"]
+
+
+def parse(text, cells):
+    """The columns of the row for @p cells of a sable-benchmark table."""
+    for line in text.splitlines():
+        f = [x.strip() for x in line.strip().strip("|").split("|")]
+        if len(f) > 4 and f[0] == str(cells):
+            poisson = f[2].split("=")[0].split("+")
+            return ([float(f[1])] + [float(x) for x in poisson] +
+                    [float(f[3].split("(")[0])])
+    return None
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--rounds", type=int, default=5)
+    p.add_argument("--cells", type=int, default=262144,
+                   help="the row to compare (a 2D box of side sqrt(cells))")
+    p.add_argument("builds", nargs="+", help="label=path/to/sable-benchmark")
+    a = p.parse_args()
+    builds = [b.split("=", 1) for b in a.builds]
+    side = int(round(math.sqrt(a.cells)))
+    env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1",
+               OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
+    best = {}
+    for _ in range(a.rounds):
+        for label, binary in builds:
+            for n in (1, 2):
+                cmd = ((["mpirun", "-np", "2"] if n == 2 else []) +
+                       [binary, "--max", str(side), "--ipopt-max", "0",
+                        "--cold-max", "0"])
+                r = subprocess.run(cmd, env=env, capture_output=True, text=True)
+                row = parse(r.stdout, a.cells)
+                if r.returncode != 0 or row is None:
+                    sys.exit("%s failed:\n%s" % (" ".join(cmd), r.stderr))
+                old = best.get((label, n), row)
+                best[(label, n)] = [min(x, y) for x, y in zip(old, row)]
+    print("# %d cells: least of %d alternating rounds per build and rank count"
+          % (a.cells, a.rounds))
+    print("| build | ranks | " + " | ".join(COLUMNS) + " | step |")
+    print("|---" * (len(COLUMNS) + 3) + "|")
+    for label, _ in builds:
+        for n in (1, 2):
+            v = best[(label, n)]
+            print("| %s | %d | " % (label, n) +
+                  " | ".join("%.3g" % x for x in v) +
+                  " | %.3g |" % (v[0] + v[4]))
+    for label, _ in builds:
+        one, two = best[(label, 1)], best[(label, 2)]
+        s = (one[0] + one[4]) / (two[0] + two[4])
+        print("%s: speed-up %.2f, efficiency %.0f%%" % (label, s, 50 * s))
+
+
+if __name__ == "__main__":
+    main()
