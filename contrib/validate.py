@@ -241,7 +241,14 @@ def janssen(args):
         "traction on faces, with no deviatoric normal part). K is also "
         "measured from the solution: the K whose Janssen curve fits the four "
         "base pressures of a level best (least squares of the relative "
-        "errors).")
+        "errors). Measured over the outer half of the floor instead (x < "
+        "-W/4, at least half an orifice width from its edge; tried in "
+        "session 11, not kept), the smallest fill passes at every level "
+        "(0.3%, 4.9%, 5.9%, 1.2% at levels 0-3) but the fills of 0.2 and "
+        "0.3 m rise 4.7-25.7% above Janssen, more with refinement (fitted "
+        "K 0.90, 0.83, 0.77, 0.72): p_s is not uniform across the floor "
+        "(lower beside the orifice, higher by the walls), so the agreement "
+        "of the larger fills depends on where it is measured.")
     return rep.write() and ok
 
 
