@@ -1,8 +1,10 @@
 #!/usr/bin/env python3
 """Compare two (or more) builds of sable-benchmark on one mesh size, fairly on
 a machine whose speed drifts: runs every build on 1 and on 2 ranks in turn,
---rounds times, and prints the least time of every column per build and rank
-count, with the 1 -> 2 rank speed-up of a step (transport + AS warm).
+--rounds times (the order of the builds reversed every other round), and
+prints the least time of every column per build and rank count, with the
+1 -> 2 rank speed-up of a step: the least transport plus the least AS warm
+time (possibly from different runs, as in speedup.py).
 
     contrib/benchmark/compare_builds.py --cells 262144 \\
         old=/tmp/base/build/sable-benchmark new=build/sable-benchmark
@@ -35,21 +37,26 @@ def main():
                    help="the row to compare (a 2D box of side sqrt(cells))")
     p.add_argument("builds", nargs="+", help="label=path/to/sable-benchmark")
     a = p.parse_args()
+    if any("=" not in b for b in a.builds):
+        sys.exit("builds are given as label=path/to/sable-benchmark")
     builds = [b.split("=", 1) for b in a.builds]
     side = int(round(math.sqrt(a.cells)))
     env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1",
                OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
     best = {}
-    for _ in range(a.rounds):
-        for label, binary in builds:
+    for k in range(a.rounds):
+        for label, binary in (builds if k % 2 == 0 else builds[::-1]):
             for n in (1, 2):
                 cmd = ((["mpirun", "-np", "2"] if n == 2 else []) +
                        [binary, "--max", str(side), "--ipopt-max", "0",
                         "--cold-max", "0"])
                 r = subprocess.run(cmd, env=env, capture_output=True, text=True)
                 row = parse(r.stdout, a.cells)
-                if r.returncode != 0 or row is None:
+                if r.returncode != 0:
                     sys.exit("%s failed:\n%s" % (" ".join(cmd), r.stderr))
+                if row is None:
+                    sys.exit("%s printed no row of %d cells (the box has "
+                             "4096 * 4^k cells)" % (" ".join(cmd), a.cells))
                 old = best.get((label, n), row)
                 best[(label, n)] = [min(x, y) for x, y in zip(old, row)]
     print("# %d cells: least of %d alternating rounds per build and rank count"

@@ -271,7 +271,10 @@ namespace Sable
     {
       const unsigned int            n_local = level.rhs.locally_owned_size();
       const MPI_Comm                comm    = level.rhs.get_mpi_communicator();
-      Assert(p.locally_owned_size() == n_local, ExcInternalError());
+      // The loops below read p and the level's vectors by local position.
+      AssertThrow(p.trilinos_partitioner().SameAs(
+                    level.rhs.trilinos_partitioner()),
+                  ExcMessage("active set: p_s is not on the QP's rows"));
       TrilinosWrappers::MPI::Vector lambda(level.rhs), rhs(level.rhs),
         free(level.rhs), previous(level.rhs);
       // The finest level keeps its system between steps: while its rows stay

@@ -52,6 +52,10 @@ namespace Sable
             ghost_position.push_back(ghost_map.LID(
               static_cast<dealii::TrilinosWrappers::types::int_type>(
                 geometry.cells[c].dof)));
+            AssertThrow(ghost_position.back() >= 0,
+                        dealii::ExcMessage(
+                          "GhostExchange: a ghost cell's entry is not among "
+                          "the relevant entries of this rank"));
           }
     }
 
@@ -59,6 +63,10 @@ namespace Sable
     void
     update(std::vector<double> &values)
     {
+      Assert(values.size() == owned_cell.size() + ghost_cell.size(),
+             dealii::ExcDimensionMismatch(values.size(),
+                                          owned_cell.size() +
+                                            ghost_cell.size()));
       double *const out = owned.begin();
       for (std::size_t k = 0; k < owned_cell.size(); ++k)
         out[owned_position[k]] = values[owned_cell[k]];
