@@ -15,18 +15,16 @@ import os
 import subprocess
 import sys
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from speedup import columns  # noqa: E402  (the table's one parser)
+
 COLUMNS = ["transport", "assemble", "AMG setup", "CG", "AS warm"]
 
 
 def parse(text, cells):
-    """The columns of the row for @p cells of a sable-benchmark table."""
-    for line in text.splitlines():
-        f = [x.strip() for x in line.strip().strip("|").split("|")]
-        if len(f) > 4 and f[0] == str(cells):
-            poisson = f[2].split("=")[0].split("+")
-            return ([float(f[1])] + [float(x) for x in poisson] +
-                    [float(f[3].split("(")[0])])
-    return None
+    """The COLUMNS of the row for @p cells of a sable-benchmark table."""
+    row = columns(text).get(cells)
+    return None if row is None else list(row[:4]) + [row[5]]
 
 
 def main():

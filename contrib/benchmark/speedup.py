@@ -13,16 +13,25 @@ import subprocess
 import sys
 
 
-def rows(text):
-    """cells -> (transport, Poisson total, AS warm) from a benchmark table."""
+def columns(text):
+    """cells -> (transport, assemble, AMG setup, CG, Poisson total, AS warm)
+    from a sable-benchmark table."""
     out = {}
     for line in text.splitlines():
         f = [x.strip() for x in line.strip().strip("|").split("|")]
         if len(f) < 4 or not f[0].isdigit():
             continue
-        poisson = float(f[2].split("=")[1].split("(")[0])
-        out[int(f[0])] = (float(f[1]), poisson, float(f[3].split("(")[0]))
+        parts, total = f[2].split("=")
+        out[int(f[0])] = tuple([float(f[1])] +
+                               [float(x) for x in parts.split("+")] +
+                               [float(total.split("(")[0]),
+                                float(f[3].split("(")[0])])
     return out
+
+
+def rows(text):
+    """cells -> (transport, Poisson total, AS warm) from a benchmark table."""
+    return {k: (v[0], v[4], v[5]) for k, v in columns(text).items()}
 
 
 def main():

@@ -239,13 +239,6 @@ namespace Sable
     // half of a drum costs nothing here.
     TrilinosWrappers::MPI::Vector x(geometry.owned_dofs, comm), rhs[dim],
       coupled(geometry.owned_dofs, comm);
-    // Each owned cell's entry in the local storage of these vectors (the
-    // copies below run dim times per pass; a global-index lookup per entry
-    // cost more than the copy).
-    std::vector<int> position(n, -1);
-    for (unsigned int c = 0; c < n; ++c)
-      if (cells[c].owned)
-        position[c] = geometry.owned_dofs.index_within_set(cells[c].dof);
     for (unsigned int d = 0; d < dim; ++d)
       rhs[d].reinit(geometry.owned_dofs, comm);
     {
@@ -260,7 +253,7 @@ namespace Sable
       double *const mark = coupled.begin();
       for (unsigned int c = 0; c < n; ++c)
         if (cells[c].owned && touched[c])
-          mark[position[c]] = 1.;
+          mark[cells[c].position] = 1.;
       coupled.compress(VectorOperation::insert);
     }
     const std::vector<Tensor<1, dim>> v_star(velocity);
@@ -313,7 +306,7 @@ namespace Sable
             {
               matrix.add(cells[c].dof, cells[c].dof, diag[c]);
               for (unsigned int d = 0; d < dim; ++d)
-                rhs[d].begin()[position[c]] = force[c][d];
+                rhs[d].begin()[cells[c].position] = force[c][d];
             }
         matrix.compress(VectorOperation::add);
         for (unsigned int d = 0; d < dim; ++d)
@@ -348,7 +341,7 @@ namespace Sable
           {
             for (unsigned int c = 0; c < n; ++c)
               if (cells[c].owned)
-                x.begin()[position[c]] = velocity[c][d];
+                x.begin()[cells[c].position] = velocity[c][d];
             x.compress(VectorOperation::insert);
             TrilinosWrappers::MPI::Vector xs = system.vector(),
                                           bs = system.vector();
@@ -383,7 +376,7 @@ namespace Sable
             system.extend(xs, x);
             for (unsigned int c = 0; c < n; ++c)
               if (cells[c].owned)
-                velocity[c][d] = x.begin()[position[c]];
+                velocity[c][d] = x.begin()[cells[c].position];
           }
         exchange.update(velocity);
 

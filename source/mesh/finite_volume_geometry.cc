@@ -142,6 +142,8 @@ namespace Sable
           c.iterator = cell;
           c.dof      = dof[0];
           c.owned    = cell->is_locally_owned();
+          c.position =
+            c.owned ? static_cast<int>(owned_dofs.index_within_set(c.dof)) : -1;
           multilinear_moments<dim>(cell, c.volume, c.centroid);
           c.h = cell->minimum_vertex_distance();
           if (c.owned)

@@ -33,6 +33,13 @@ namespace Sable
       typename dealii::DoFHandler<dim>::active_cell_iterator iterator;
       dealii::types::global_dof_index                        dof;
       bool                                                   owned;
+      /**
+       * The entry of an owned cell in the local storage of a vector on
+       * owned_dofs (vector.begin()[position]); -1 for a ghost. Loops over
+       * every cell read vectors through it instead of a global-index lookup
+       * per entry.
+       */
+      int position;
       dealii::Point<dim>                                     centroid;
       double                                                 volume;
       double                                                 h;

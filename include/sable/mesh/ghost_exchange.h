@@ -43,8 +43,7 @@ namespace Sable
         if (geometry.cells[c].owned)
           {
             owned_cell.push_back(c);
-            owned_position.push_back(
-              geometry.owned_dofs.index_within_set(geometry.cells[c].dof));
+            owned_position.push_back(geometry.cells[c].position);
           }
         else
           {
