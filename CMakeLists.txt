@@ -41,6 +41,7 @@ set(SABLE_SOURCES
   source/rheology/friction_models.cc
   source/drag/drag_laws.cc
   source/granular/initial_condition.cc
+  source/granular/strain_rate_operator.cc
   source/granular/friction_solver.cc
   source/granular/granular_solver.cc
   source/solid_pressure/qp.cc

@@ -63,8 +63,9 @@ def run_all(args, prm, jobs):
     """Run (key..., out, sets) jobs, args.jobs at a time; results by key."""
     from concurrent.futures import ThreadPoolExecutor
     with ThreadPoolExecutor(max_workers=args.jobs) as pool:
-        futures = {tuple(j[:-2]): pool.submit(run, args.sable, prm, j[-2], j[-1],
-                                              args.np, args.reuse)
+        futures = {tuple(j[:-2]): pool.submit(run, args.sable, prm, j[-2],
+                                              j[-1] + args.set, args.np,
+                                              args.reuse)
                    for j in jobs}
         return {key: f.result() for key, f in futures.items()}
 
@@ -534,6 +535,7 @@ CASES = {"inclined": inclined, "janssen": janssen, "collapse": collapse,
 
 
 def main():
+    global DOC
     p = argparse.ArgumentParser(description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("case", choices=sorted(CASES))
@@ -547,13 +549,22 @@ def main():
                    help="read the finished runs of the same commands in --runs "
                         "instead of running them again")
     p.add_argument("--runs", default=os.path.join(TOP, "runs", "validation"))
+    p.add_argument("--set", action="append", default=[],
+                   metavar="ENTRY=VALUE",
+                   help="a prm override for every run (as sable --set), "
+                        "e.g. 'Friction/Stress form=strain rate'; repeatable")
+    p.add_argument("--doc", default=os.path.join(TOP, "doc", "validation"),
+                   help="where the tables and plots go (a trial with --set "
+                        "belongs elsewhere than doc/validation)")
     args = p.parse_args()
+    DOC = os.path.abspath(args.doc)
     args.level_list = [int(x) for x in args.levels.split(",")]
     args.sable = os.path.abspath(args.sable)
     os.makedirs(DOC, exist_ok=True)
     ok = CASES[args.case](args)
-    print("validation %s: %s (see doc/validation/README.md)" %
-          (args.case, "pass" if ok else "FAIL"))
+    print("validation %s: %s (see %s)" %
+          (args.case, "pass" if ok else "FAIL",
+           os.path.join(DOC, "README.md")))
     sys.exit(0 if ok else 1)
 
 

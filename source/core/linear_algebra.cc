@@ -51,7 +51,8 @@ namespace Sable
   void
   RestrictedSystem::reinit(const TrilinosWrappers::SparseMatrix &a,
                            const TrilinosWrappers::MPI::Vector  &rows,
-                           const TrilinosWrappers::MPI::Vector  &coupled)
+                           const TrilinosWrappers::MPI::Vector  &coupled,
+                           const unsigned int                    block_size)
   {
     const Epetra_CrsMatrix &e = a.trilinos_matrix();
     AssertThrow(e.RowMap().SameAs(rows.trilinos_vector().Map()) &&
@@ -59,10 +60,13 @@ namespace Sable
                 ExcMessage("RestrictedSystem: the set vectors are not laid "
                            "out as the matrix's rows."));
     const Epetra_Vector &row_kept = *rows.trilinos_vector()(0);
-    int                  same     = same_structure(e, row_kept) ? 1 : 0, all;
+    int same = block_size == block && same_structure(e, row_kept) ? 1 : 0, all;
     e.Comm().MinAll(&same, &all, 1);
     if (all == 0)
-      build_structure(e, row_kept);
+      {
+        block = block_size;
+        build_structure(e, row_kept);
+      }
     fill_values(e, *coupled.trilinos_vector()(0));
   }
 
@@ -143,9 +147,14 @@ namespace Sable
     status += comm.ScanSum(&n_local, &end, 1);
     const int offset = end - n_local;
     natural_map      = std::make_unique<Epetra_Map>(n_global, n_local, 0, comm);
-    const int ranks = comm.NumProc(), me = comm.MyPID();
-    const int share = n_global / ranks + (me < n_global % ranks ? 1 : 0);
-    balanced_map    = std::make_unique<Epetra_Map>(n_global, share, 0, comm);
+    AssertThrow(n_global % block == 0,
+                ExcMessage("RestrictedSystem: the kept rows are not whole "
+                           "blocks of " +
+                           std::to_string(block) + " rows."));
+    const int ranks = comm.NumProc(), me = comm.MyPID(),
+              blocks = n_global / block;
+    const int share  = block * (blocks / ranks + (me < blocks % ranks ? 1 : 0));
+    balanced_map     = std::make_unique<Epetra_Map>(n_global, share, 0, comm);
     to_balanced = std::make_unique<Epetra_Export>(*natural_map, *balanced_map);
     balanced_rows = IndexSet(n_global);
     if (share > 0)

@@ -6,6 +6,8 @@
 #include <sable/granular/friction_solver.h>
 #include <sable/granular/granular_solver.h>
 
+#include <Epetra_MultiVector.h>
+#include <Teuchos_ParameterList.hpp>
 #include <algorithm>
 #include <cmath>
 #include <sstream>
@@ -26,6 +28,27 @@ namespace Sable
                       "The frictional stress of the granular phase, |tau| = "
                       "mu p_s:" +
                         PluginRegistry<FrictionModel<dim>>::descriptions());
+    prm.declare_entry("Stress form",
+                      "face",
+                      Patterns::Selection("face|strain rate"),
+                      "How the bulk friction acts. face: a traction mu p_s "
+                      "|f| on every face along the velocity jump across it "
+                      "(it also resists compression across a face and rigid "
+                      "rotation). strain rate: the stress of a granular "
+                      "material, tau = mu p_s D'/|D'| in every cell, from a "
+                      "least-squares velocity gradient (no resistance to "
+                      "rigid motion or to dilation, which p_s owns), with "
+                      "all components coupled in one implicit solve per "
+                      "pass.");
+    prm.declare_entry("Fit residual factor",
+                      "0.5",
+                      Patterns::Double(0.),
+                      "alpha, strain-rate form only: the cell energy also "
+                      "holds alpha times the mean squared residual of the "
+                      "least-squares gradient (per distance squared), which "
+                      "vanishes on linear velocity fields and damps the "
+                      "checkerboard modes that a centred gradient does not "
+                      "see.");
     prm.declare_entry("Regularisation rate",
                       "0.001",
                       Patterns::Double(1e-12),
@@ -71,6 +94,9 @@ namespace Sable
     bc  = &bc_;
     prm.enter_subsection("Friction");
     model_name       = prm.get("Model name");
+    form             = prm.get("Stress form") == "face" ? StressForm::face :
+                                                          StressForm::strain_rate;
+    alpha            = prm.get_double("Fit residual factor");
     delta            = prm.get_double("Regularisation rate");
     max_passes       = prm.get_integer("Maximum stick-slip iterations");
     slip_tolerance   = prm.get_double("Slip rate tolerance");
@@ -94,7 +120,8 @@ namespace Sable
     std::ostringstream s;
     s << model->describe();
     if (active())
-      s << ", implicit, delta = " << delta << " 1/s";
+      s << (form == StressForm::face ? ", face form" : ", strain-rate form")
+        << ", implicit, delta = " << delta << " 1/s";
     return s.str();
   }
 
@@ -104,8 +131,18 @@ namespace Sable
   {
     if (!active())
       return;
-    geometry.make_sparsity(sparsity);
-    matrix.reinit(sparsity);
+    if (form == StressForm::face)
+      {
+        geometry.make_sparsity(sparsity);
+        matrix.reinit(sparsity);
+      }
+    else
+      {
+        strain_rate.reinit(geometry);
+        matrix.reinit(strain_rate.sparsity);
+      }
+    cell_slip.clear();
+    cell_rate.clear();
     face_slip.clear();
     wall_slip.clear();
     face_rate.clear();
@@ -135,60 +172,49 @@ namespace Sable
   }
 
   template <int dim>
-  FrictionResult
-  FrictionSolver<dim>::apply(const FiniteVolumeGeometry<dim> &geometry,
-                             GhostExchange<dim>              &exchange,
-                             const std::vector<double>       &phi,
-                             const std::vector<double>       &pressure,
-                             const std::vector<double>       &distance,
-                             const double                     dt,
-                             std::vector<Tensor<1, dim>>     &velocity)
+  void
+  FrictionSolver<dim>::PassChange::update(const double r,
+                                          char        &slip,
+                                          double      &rate,
+                                          const bool   counts)
   {
-    const Timer    clock;
-    FrictionResult result;
-    if (!active())
-      return result;
-    const auto  &cells   = geometry.cells;
-    const auto   n       = cells.size();
-    const auto   nf      = geometry.interior_faces.size();
-    const auto   nb      = geometry.boundary_faces.size();
+    ratio = std::max(ratio, r / (slip ? std::max(rate, 2 * delta) : 2 * delta));
+    const bool now = r > 2 * delta;
+    if (slip && now)
+      rate_change =
+        std::max(rate_change, std::abs(r - rate) / std::max(r, 2 * delta));
+    changed += counts && now != static_cast<bool>(slip);
+    slip = now;
+    rate = r;
+  }
+
+
+  template <int dim>
+  Tensor<1, dim>
+  FrictionSolver<dim>::wall_slip_velocity(
+    const FiniteVolumeGeometry<dim>   &geometry,
+    const unsigned int                 j,
+    const std::vector<Tensor<1, dim>> &velocity) const
+  {
+    const auto          &f = geometry.boundary_faces[j];
+    const Tensor<1, dim> rel =
+      velocity[f.a] - bc->wall_velocity(f.id, f.center);
+    return rel - (rel * f.normal) * f.normal;
+  }
+
+
+  template <int dim>
+  std::vector<double>
+  FrictionSolver<dim>::wall_bounds(
+    const FiniteVolumeGeometry<dim>   &geometry,
+    const std::vector<double>         &phi,
+    const std::vector<double>         &pressure,
+    const std::vector<Tensor<1, dim>> &velocity) const
+  {
     const double rho     = run.grain_density;
     const double holding = GranularSolver<dim>::holding_fraction * run.phi_max;
-    const double empty   = GranularSolver<dim>::empty_fraction * run.phi_max;
-    const MPI_Comm comm  = geometry.communicator;
-
-    // Which faces slip is the warm start of the next step while the mesh
-    // stays.
-    if (face_slip.size() != nf || wall_slip.size() != nb)
-      {
-        face_slip.assign(nf, 0);
-        wall_slip.assign(nb, 0);
-        face_rate.assign(nf, 0.);
-        wall_rate.assign(nb, 0.);
-      }
-
-    // The bound |t| <= mu p_f |f| of every face and wall. An interior face
-    // relates its traction to the rate
-    // r = |v_b - v_a| / d (twice |D'| in simple shear); a wall to the slip
-    // rate |v - v_w|_t / d.
-    std::vector<double> bound(nf, 0.), wall_bound(nb, 0.);
-    for (unsigned int i = 0; i < nf && bulk; ++i)
-      {
-        const auto  &f  = geometry.interior_faces[i];
-        const double pf = face_pressure(geometry, i, pressure, distance);
-        if (pf <= 0)
-          continue;
-        const Tensor<1, dim> jump = velocity[f.b] - velocity[f.a];
-        const double         r    = jump.norm() / f.distance;
-        bound[i] =
-          model->coefficient(r, pf, rho, run.grain_diameter) * pf * f.area;
-      }
-    auto wall_slip_velocity = [&](const unsigned int j) {
-      const auto          &f = geometry.boundary_faces[j];
-      const Tensor<1, dim> rel =
-        velocity[f.a] - bc->wall_velocity(f.id, f.center);
-      return Tensor<1, dim>(rel - (rel * f.normal) * f.normal);
-    };
+    const auto   nb      = geometry.boundary_faces.size();
+    std::vector<double> bound(nb, 0.);
     // The wall pressure: p_s extrapolated from the centroid with the
     // normal balance of a wall (no normal acceleration there),
     // dp/dn = rho_s phi_s g.n.
@@ -206,7 +232,6 @@ namespace Sable
                      rho * phi[f.a] * f.distance * (gravity * f.direction));
         if (p_wall <= 0)
           continue;
-        const Tensor<1, dim> slip = wall_slip_velocity(j);
         // A Coulomb wall with mu_w, or a rough (no-slip) wall where the
         // material next to it shears with the bulk friction.
         double mu = 0;
@@ -214,14 +239,199 @@ namespace Sable
           {
             if (!bulk)
               continue;
-            mu = model->coefficient(slip.norm() / f.distance,
-                                    p_wall,
-                                    rho,
-                                    run.grain_diameter);
+            mu = model->coefficient(
+              wall_slip_velocity(geometry, j, velocity).norm() / f.distance,
+              p_wall,
+              rho,
+              run.grain_diameter);
           }
         else
           mu = bc->wall_friction(f.id);
-        wall_bound[j] = mu * p_wall * f.area;
+        bound[j] = mu * p_wall * f.area;
+      }
+    return bound;
+  }
+
+
+  template <int dim>
+  void
+  FrictionSolver<dim>::build_amg(
+    const std::vector<TrilinosWrappers::MPI::Vector> *centroid)
+  {
+    amg.reset();
+    amg_matrix.copy_from(system.matrix());
+    amg = std::make_unique<TrilinosWrappers::PreconditionAMG>();
+    TrilinosWrappers::PreconditionAMG::AdditionalData data;
+    data.elliptic = true;
+    // The stick coefficients are 1e3-1e5 times the mass terms: a
+    // high-contrast operator, whose weak couplings ML's default
+    // threshold (1e-4) aggregates across. At 0.05 (0.01-0.2 alike)
+    // the column collapse at 8192 cells needs 2.7x fewer CG
+    // iterations (14852 against 40842 in 30 steps).
+    data.aggregation_threshold = 0.05;
+    if (!centroid)
+      {
+        amg->initialize(amg_matrix, data);
+        return;
+      }
+    // The vector operator: ML aggregates whole cells (dim rows) and
+    // interpolates the motions that cost no friction, the translations,
+    // rotations and the dilation about the origin, exactly.
+    Teuchos::ParameterList              list;
+    std::unique_ptr<Epetra_MultiVector> unused;
+    data.set_parameters(list, unused, amg_matrix);
+    const Epetra_Map  &rows    = amg_matrix.trilinos_matrix().RowMap();
+    const int          n_modes = dim == 2 ? 4 : 7;
+    Epetra_MultiVector modes(rows, n_modes);
+    for (int j = 0; j < rows.NumMyElements(); ++j)
+      {
+        const unsigned int p = rows.GID(j) % dim;
+        Tensor<1, dim>     x;
+        for (unsigned int d = 0; d < dim; ++d)
+          x[d] = (*centroid)[d].trilinos_vector()[0][j];
+        modes[p][j] = 1.;
+        // Rotations: e_a x x about each axis (one in 2D).
+        if (dim == 2)
+          modes[2][j] = p == 0 ? -x[1] : x[0];
+        else
+          for (unsigned int a = 0; a < 3; ++a)
+            {
+              const unsigned int b = (a + 1) % 3, c = (a + 2) % 3;
+              modes[3 + a][j] = p == b ? -x[c] : p == c ? x[b] : 0.;
+            }
+        modes[n_modes - 1][j] = x[p];
+      }
+    list.set("PDE equations", dim);
+    list.set("null space: type", "pre-computed");
+    list.set("null space: dimension", n_modes);
+    list.set("null space: vectors", modes.Values());
+    amg->initialize(amg_matrix, list);
+  }
+
+
+  template <int dim>
+  unsigned int
+  FrictionSolver<dim>::solve(TrilinosWrappers::MPI::Vector       &x,
+                             const TrilinosWrappers::MPI::Vector &rhs,
+                             bool                                &fresh,
+                             const std::function<void()>         &build)
+  {
+    TrilinosWrappers::MPI::Vector xs = system.vector(), bs = system.vector();
+    system.restrict(x, xs);
+    system.restrict(rhs, bs);
+    const TrilinosWrappers::MPI::Vector     start(xs);
+    SolverControl                           control(1000,
+                          std::max(linear_tolerance * bs.l2_norm(), 1e-300));
+    SolverCG<TrilinosWrappers::MPI::Vector> cg(control);
+    for (;;)
+      {
+        try
+          {
+            cg.solve(system.matrix(), xs, bs, *amg);
+            break;
+          }
+        catch (const SolverControl::NoConvergence &e)
+          {
+            AssertThrow(!fresh,
+                        ExcMessage("The friction solve did not converge: CG "
+                                   "residual " +
+                                   std::to_string(e.last_residual) + " after " +
+                                   std::to_string(e.last_step) +
+                                   " iterations. The run stops."));
+            xs = start;
+            build();
+            fresh = true;
+          }
+      }
+    system.extend(xs, x);
+    return control.last_step();
+  }
+
+
+  template <int dim>
+  FrictionResult
+  FrictionSolver<dim>::apply(const FiniteVolumeGeometry<dim> &geometry,
+                             GhostExchange<dim>              &exchange,
+                             const std::vector<double>       &phi,
+                             const std::vector<double>       &pressure,
+                             const std::vector<double>       &distance,
+                             const double                     dt,
+                             std::vector<Tensor<1, dim>>     &velocity)
+  {
+    const Timer    clock;
+    FrictionResult result;
+    if (!active())
+      return result;
+    const MPI_Comm comm = geometry.communicator;
+    // Which faces slip is the warm start of the next step while the mesh
+    // stays.
+    const auto nb = geometry.boundary_faces.size();
+    if (wall_slip.size() != nb)
+      {
+        wall_slip.assign(nb, 0);
+        wall_rate.assign(nb, 0.);
+      }
+    const std::vector<double> wall_bound =
+      wall_bounds(geometry, phi, pressure, velocity);
+    if (form == StressForm::face)
+      apply_faces(geometry,
+                  exchange,
+                  phi,
+                  pressure,
+                  distance,
+                  wall_bound,
+                  dt,
+                  velocity,
+                  result);
+    else
+      apply_cells(
+        geometry, exchange, phi, pressure, wall_bound, dt, velocity, result);
+    result.linear_iterations =
+      Utilities::MPI::max(result.linear_iterations, comm);
+    result.wall_time = Utilities::MPI::max(clock.wall_time(), comm);
+    return result;
+  }
+
+
+  template <int dim>
+  void
+  FrictionSolver<dim>::apply_faces(const FiniteVolumeGeometry<dim> &geometry,
+                                   GhostExchange<dim>              &exchange,
+                                   const std::vector<double>       &phi,
+                                   const std::vector<double>       &pressure,
+                                   const std::vector<double>       &distance,
+                                   const std::vector<double>       &wall_bound,
+                                   const double                     dt,
+                                   std::vector<Tensor<1, dim>>     &velocity,
+                                   FrictionResult                  &result)
+  {
+    const auto    &cells = geometry.cells;
+    const auto     n     = cells.size();
+    const auto     nf    = geometry.interior_faces.size();
+    const auto     nb    = geometry.boundary_faces.size();
+    const double   rho   = run.grain_density;
+    const double   empty = GranularSolver<dim>::empty_fraction * run.phi_max;
+    const MPI_Comm comm  = geometry.communicator;
+    if (face_slip.size() != nf)
+      {
+        face_slip.assign(nf, 0);
+        face_rate.assign(nf, 0.);
+      }
+
+    // The bound |t| <= mu p_f |f| of every interior face, relating its
+    // traction to the rate r = |v_b - v_a| / d (twice |D'| in simple
+    // shear).
+    std::vector<double> bound(nf, 0.);
+    for (unsigned int i = 0; i < nf && bulk; ++i)
+      {
+        const auto  &f  = geometry.interior_faces[i];
+        const double pf = face_pressure(geometry, i, pressure, distance);
+        if (pf <= 0)
+          continue;
+        const Tensor<1, dim> jump = velocity[f.b] - velocity[f.a];
+        const double         r    = jump.norm() / f.distance;
+        bound[i] =
+          model->coefficient(r, pf, rho, run.grain_diameter) * pf * f.area;
       }
     // The implicit coefficient c of a face, traction = c (relative
     // velocity): sticking, c = bound / (2 delta d), stiff, so the face creeps
@@ -230,7 +440,7 @@ namespace Sable
     // being implicit, can slow the slip but never reverse it.
     auto coefficient =
       [&](const double b, const double d, const bool slip, const double rate) {
-        return b / (d * (slip ? std::max(rate, 2 * delta) : 2 * delta));
+        return b / (d * lagged_rate(slip, rate));
       };
 
     // Only the cells that a face or wall with friction touches are solved
@@ -318,62 +528,17 @@ namespace Sable
         // The hierarchy of the first pass preconditions the later ones (the
         // matrices differ only in the coefficients of the faces that changed
         // state); it is rebuilt when CG fails with it.
-        bool fresh = false;
-        auto build = [&]() {
-          amg.reset();
-          amg_matrix.copy_from(system.matrix());
-          amg = std::make_unique<TrilinosWrappers::PreconditionAMG>();
-          TrilinosWrappers::PreconditionAMG::AdditionalData data;
-          data.elliptic = true;
-          // The stick coefficients are 1e3-1e5 times the mass terms: a
-          // high-contrast operator, whose weak couplings ML's default
-          // threshold (1e-4) aggregates across. At 0.05 (0.01-0.2 alike)
-          // the column collapse at 8192 cells needs 2.7x fewer CG
-          // iterations (14852 against 40842 in 30 steps).
-          data.aggregation_threshold = 0.05;
-          amg->initialize(amg_matrix, data);
-          fresh = true;
-        };
+        bool fresh = pass == 0;
         if (pass == 0)
-          build();
-
+          build_amg();
         for (unsigned int d = 0; d < dim; ++d)
           {
             for (unsigned int c = 0; c < n; ++c)
               if (cells[c].owned)
                 x.begin()[cells[c].position] = velocity[c][d];
             x.compress(VectorOperation::insert);
-            TrilinosWrappers::MPI::Vector xs = system.vector(),
-                                          bs = system.vector();
-            system.restrict(x, xs);
-            system.restrict(rhs[d], bs);
-            const TrilinosWrappers::MPI::Vector     start(xs);
-            SolverControl                           control(1000,
-                                  std::max(linear_tolerance * bs.l2_norm(),
-                                           1e-300));
-            SolverCG<TrilinosWrappers::MPI::Vector> cg(control);
-            for (;;)
-              {
-                try
-                  {
-                    cg.solve(system.matrix(), xs, bs, *amg);
-                    break;
-                  }
-                catch (const SolverControl::NoConvergence &e)
-                  {
-                    AssertThrow(!fresh,
-                                ExcMessage(
-                                  "The friction solve did not converge: CG "
-                                  "residual " +
-                                  std::to_string(e.last_residual) + " after " +
-                                  std::to_string(e.last_step) +
-                                  " iterations. The run stops."));
-                    xs = start;
-                    build();
-                  }
-              }
-            result.linear_iterations += control.last_step();
-            system.extend(xs, x);
+            result.linear_iterations +=
+              solve(x, rhs[d], fresh, [this]() { build_amg(); });
             for (unsigned int c = 0; c < n; ++c)
               if (cells[c].owned)
                 velocity[c][d] = x.begin()[cells[c].position];
@@ -384,55 +549,217 @@ namespace Sable
         // slips; a slipping face whose slip rate fell below 2 delta sticks
         // (its stiff traction is then within the bound). The passes end when
         // the sets stay and the slip rates have settled.
-        unsigned int changed = 0;
-        double       ratio = 0, rate_change = 0;
-        auto         update = [&](const double b,
-                          const double d,
-                          const double r,
-                          char        &slip,
-                          double      &rate,
-                          const bool   counts) {
-          const double t = coefficient(b, d, slip, rate) * d * r;
-          ratio          = std::max(ratio, t / b);
-          const bool now = slip ? r > 2 * delta : t > b;
-          if (slip && now)
-            rate_change = std::max(rate_change,
-                                   std::abs(r - rate) / std::max(r, 2 * delta));
-          changed += counts && now != static_cast<bool>(slip);
-          slip = now;
-          rate = r;
-        };
+        PassChange change{delta};
         for (unsigned int i = 0; i < nf; ++i)
           if (bound[i] > 0)
             {
               const auto &f = geometry.interior_faces[i];
-              update(bound[i],
-                     f.distance,
-                     (velocity[f.b] - velocity[f.a]).norm() / f.distance,
-                     face_slip[i],
-                     face_rate[i],
-                     cells[f.a].owned || cells[f.b].owned);
+              change.update((velocity[f.b] - velocity[f.a]).norm() / f.distance,
+                            face_slip[i],
+                            face_rate[i],
+                            cells[f.a].owned || cells[f.b].owned);
             }
         for (unsigned int j = 0; j < nb; ++j)
           if (wall_bound[j] > 0)
-            {
-              const auto &f = geometry.boundary_faces[j];
-              update(wall_bound[j],
-                     f.distance,
-                     wall_slip_velocity(j).norm() / f.distance,
-                     wall_slip[j],
-                     wall_rate[j],
-                     true);
-            }
-        result.stress_ratio = Utilities::MPI::max(ratio, comm);
-        if (Utilities::MPI::sum(changed, comm) == 0 &&
-            Utilities::MPI::max(rate_change, comm) <= slip_tolerance)
+            change.update(wall_slip_velocity(geometry, j, velocity).norm() /
+                            geometry.boundary_faces[j].distance,
+                          wall_slip[j],
+                          wall_rate[j],
+                          true);
+        result.stress_ratio = Utilities::MPI::max(change.ratio, comm);
+        if (Utilities::MPI::sum(change.changed, comm) == 0 &&
+            Utilities::MPI::max(change.rate_change, comm) <= slip_tolerance)
           break;
       }
-    result.linear_iterations =
-      Utilities::MPI::max(result.linear_iterations, comm);
-    result.wall_time = Utilities::MPI::max(clock.wall_time(), comm);
-    return result;
+  }
+
+
+  template <int dim>
+  void
+  FrictionSolver<dim>::apply_cells(const FiniteVolumeGeometry<dim> &geometry,
+                                   GhostExchange<dim>              &exchange,
+                                   const std::vector<double>       &phi,
+                                   const std::vector<double>       &pressure,
+                                   const std::vector<double>       &wall_bound,
+                                   const double                     dt,
+                                   std::vector<Tensor<1, dim>>     &velocity,
+                                   FrictionResult                  &result)
+  {
+    using Operator       = StrainRateOperator<dim>;
+    const auto  &cells   = geometry.cells;
+    const auto   n       = cells.size();
+    const auto   nb      = geometry.boundary_faces.size();
+    const double rho     = run.grain_density;
+    const double empty   = GranularSolver<dim>::empty_fraction * run.phi_max;
+    const double holding = GranularSolver<dim>::holding_fraction * run.phi_max;
+    const MPI_Comm comm  = geometry.communicator;
+    if (cell_slip.size() != n)
+      {
+        cell_slip.assign(n, 0);
+        cell_rate.assign(n, 0.);
+      }
+
+    // The gradient of a cell reads the neighbours that carry grains; an
+    // empty neighbour's velocity means nothing and it is not dragged along.
+    std::vector<char> member(n, 0);
+    for (unsigned int c = 0; c < n; ++c)
+      member[c] = phi[c] > holding;
+    strain_rate.update_stencils(geometry, member);
+
+    // The bound mu p_s of every loaded cell, mu at its rate (|tau| =
+    // sqrt(tau : tau / 2) <= mu p_s, a rate sqrt(2 D' : D')).
+    std::vector<double> bound(n, 0.);
+    for (unsigned int c = 0; c < n && bulk; ++c)
+      if (cells[c].owned && pressure[c] > 0 && strain_rate.has_gradient(c))
+        {
+          const Tensor<2, dim> D =
+            strain_rate.deviatoric_strain_rate(c, velocity);
+          bound[c] = model->coefficient(std::sqrt(2 * scalar_product(D, D)),
+                                        pressure[c],
+                                        rho,
+                                        run.grain_diameter) *
+                     pressure[c];
+        }
+
+    // The rows solved for: the stencils of the loaded cells (also ghost
+    // members, marked by this rank for their owner) and the cells at a
+    // wall with friction; the others keep v*.
+    TrilinosWrappers::MPI::Vector x(strain_rate.owned, comm),
+      rhs(strain_rate.owned, comm), coupled(strain_rate.owned, comm);
+    {
+      TrilinosWrappers::MPI::Vector marks;
+      marks.reinit(strain_rate.owned, strain_rate.relevant, comm, true);
+      std::vector<types::global_dof_index> rows;
+      auto                                 mark = [&](const unsigned int c) {
+        for (unsigned int d = 0; d < dim; ++d)
+          rows.push_back(Operator::row(cells[c].dof, d));
+      };
+      for (unsigned int c = 0; c < n; ++c)
+        if (bound[c] > 0)
+          for (const unsigned int k : strain_rate.stencil(c))
+            mark(k);
+      for (unsigned int j = 0; j < nb; ++j)
+        if (wall_bound[j] > 0)
+          mark(geometry.boundary_faces[j].a);
+      marks.add(rows, std::vector<double>(rows.size(), 1.));
+      marks.compress(VectorOperation::add);
+      for (unsigned int c = 0; c < n; ++c)
+        if (cells[c].owned)
+          for (unsigned int d = 0; d < dim; ++d)
+            coupled.begin()[dim * cells[c].position + d] =
+              marks.begin()[dim * cells[c].position + d] > 0.5 ? 1. : 0.;
+      coupled.compress(VectorOperation::insert);
+    }
+    const std::vector<Tensor<1, dim>> v_star(velocity);
+    // The centroids of the solved rows, for the AMG's rigid motions.
+    std::vector<TrilinosWrappers::MPI::Vector> centroid;
+
+    for (unsigned int pass = 0; pass < max_passes; ++pass)
+      {
+        ++result.passes;
+        matrix = 0;
+        for (unsigned int c = 0; c < n; ++c)
+          if (cells[c].owned)
+            {
+              const double m =
+                rho * std::max(phi[c], empty) * cells[c].volume / dt;
+              for (unsigned int d = 0; d < dim; ++d)
+                {
+                  const auto r = Operator::row(cells[c].dof, d);
+                  matrix.add(r, r, m);
+                  rhs.begin()[dim * cells[c].position + d] = m * v_star[c][d];
+                }
+              // Kacanov: the viscosity of the last pass's rate, so that
+              // the stress is mu p_s along the new strain rate where the
+              // cell slips, and stiff (rate below 2 delta) where it sticks.
+              if (bound[c] > 0)
+                strain_rate.add_cell(geometry,
+                                     c,
+                                     bound[c] /
+                                       lagged_rate(cell_slip[c], cell_rate[c]),
+                                     alpha,
+                                     matrix);
+            }
+        // Walls: k (I - n n) on the tangential slip, exactly (the
+        // projection owns the normal velocity).
+        for (unsigned int j = 0; j < nb; ++j)
+          {
+            if (wall_bound[j] <= 0)
+              continue;
+            const auto  &f = geometry.boundary_faces[j];
+            const double k =
+              wall_bound[j] /
+              (f.distance * lagged_rate(wall_slip[j], wall_rate[j]));
+            const Tensor<1, dim> vw = bc->wall_velocity(f.id, f.center);
+            for (unsigned int p = 0; p < dim; ++p)
+              {
+                const auto r = Operator::row(cells[f.a].dof, p);
+                for (unsigned int q = 0; q < dim; ++q)
+                  matrix.add(r,
+                             Operator::row(cells[f.a].dof, q),
+                             k * ((p == q) - f.normal[p] * f.normal[q]));
+                rhs.begin()[dim * cells[f.a].position + p] +=
+                  k * (vw[p] - (vw * f.normal) * f.normal[p]);
+              }
+          }
+        matrix.compress(VectorOperation::add);
+        rhs.compress(VectorOperation::insert);
+        system.reinit(matrix, coupled, coupled, dim);
+        if (system.size() == 0)
+          break;
+
+        if (pass == 0)
+          {
+            centroid.assign(dim, system.vector());
+            for (unsigned int d = 0; d < dim; ++d)
+              {
+                for (unsigned int c = 0; c < n; ++c)
+                  if (cells[c].owned)
+                    for (unsigned int p = 0; p < dim; ++p)
+                      x.begin()[dim * cells[c].position + p] =
+                        cells[c].centroid[d];
+                x.compress(VectorOperation::insert);
+                system.restrict(x, centroid[d]);
+              }
+            build_amg(&centroid);
+          }
+        bool fresh = pass == 0;
+        for (unsigned int c = 0; c < n; ++c)
+          if (cells[c].owned)
+            for (unsigned int d = 0; d < dim; ++d)
+              x.begin()[dim * cells[c].position + d] = velocity[c][d];
+        x.compress(VectorOperation::insert);
+        result.linear_iterations +=
+          solve(x, rhs, fresh, [&]() { build_amg(&centroid); });
+        for (unsigned int c = 0; c < n; ++c)
+          if (cells[c].owned)
+            for (unsigned int d = 0; d < dim; ++d)
+              velocity[c][d] = x.begin()[dim * cells[c].position + d];
+        exchange.update(velocity);
+
+        PassChange change{delta};
+        for (unsigned int c = 0; c < n; ++c)
+          if (bound[c] > 0)
+            {
+              const Tensor<2, dim> D =
+                strain_rate.deviatoric_strain_rate(c, velocity);
+              change.update(std::sqrt(2 * scalar_product(D, D)),
+                            cell_slip[c],
+                            cell_rate[c],
+                            true);
+            }
+        for (unsigned int j = 0; j < nb; ++j)
+          if (wall_bound[j] > 0)
+            change.update(wall_slip_velocity(geometry, j, velocity).norm() /
+                            geometry.boundary_faces[j].distance,
+                          wall_slip[j],
+                          wall_rate[j],
+                          true);
+        result.stress_ratio = Utilities::MPI::max(change.ratio, comm);
+        if (Utilities::MPI::sum(change.changed, comm) == 0 &&
+            Utilities::MPI::max(change.rate_change, comm) <= slip_tolerance)
+          break;
+      }
   }
 
   template class FrictionSolver<2>;

@@ -57,12 +57,16 @@ namespace Sable
      * @p coupled is 1. @p coupled must be 0 outside @p rows. Collective.
      * When the rows and the pattern of @p a on them are those of the last
      * call, only the values are refilled; otherwise the pattern, the maps
-     * and the matrix object are new.
+     * and the matrix object are new. With @p block_size > 1 the rows come
+     * in blocks of that many consecutive rows (the components of a vector
+     * unknown, kept or dropped together), and every rank gets whole blocks
+     * (ML's vector AMG needs its local rows in whole blocks).
      */
     void
     reinit(const dealii::TrilinosWrappers::SparseMatrix &a,
            const dealii::TrilinosWrappers::MPI::Vector  &rows,
-           const dealii::TrilinosWrappers::MPI::Vector  &coupled);
+           const dealii::TrilinosWrappers::MPI::Vector  &coupled,
+           const unsigned int                            block_size = 1);
 
     /**
      * The restricted matrix. Callers may change its values (not its
@@ -131,6 +135,8 @@ namespace Sable
     std::unique_ptr<Epetra_Export> to_balanced_entries;
     /** Whether the members below describe a complete build. */
     bool built = false;
+    /** Rows per block of the last build. */
+    unsigned int block = 1;
     /** The values on both (kept between refills). */
     std::unique_ptr<Epetra_Vector> natural_values, balanced_values;
     /** The kept rows in the order of the ranks that own their cells. */

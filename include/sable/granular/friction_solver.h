@@ -11,11 +11,13 @@
 #include <sable/core/archive.h>
 #include <sable/core/linear_algebra.h>
 #include <sable/core/parameters.h>
+#include <sable/granular/strain_rate_operator.h>
 #include <sable/mesh/finite_volume_geometry.h>
 #include <sable/mesh/geometry.h>
 #include <sable/mesh/ghost_exchange.h>
 #include <sable/rheology/friction_model.h>
 
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -122,10 +124,104 @@ namespace Sable
     void
     serialize(Archive &archive)
     {
-      archive &face_slip &wall_slip &face_rate &wall_rate;
+      archive &face_slip &wall_slip &face_rate &wall_rate &cell_slip &cell_rate;
     }
 
+    /** How the bulk friction acts (see the class documentation). */
+    enum class StressForm
+    {
+      face,
+      strain_rate
+    };
+
   private:
+    /** The pass of a stick-slip iteration: what changed in it. */
+    struct PassChange
+    {
+      double       delta;
+      unsigned int changed     = 0;
+      double       ratio       = 0;
+      double       rate_change = 0;
+      /**
+       * A face, wall or cell with shear rate @p r after the pass, whose
+       * state (@p slip, @p rate of the last pass) set its coefficient:
+       * it slips when r > 2 delta; the ratio of its traction to its bound is
+       * r over the rate of its coefficient.
+       */
+      void
+      update(const double r, char &slip, double &rate, const bool counts);
+    };
+
+    /** The rate in the coefficient bound / rate of a face or cell. */
+    double
+    lagged_rate(const bool slip, const double rate) const
+    {
+      return slip ? std::max(rate, 2 * delta) : 2 * delta;
+    }
+
+    /**
+     * The bound mu p_s |f| of every boundary face (zero where the wall
+     * has no friction or bears no load).
+     */
+    std::vector<double>
+    wall_bounds(const FiniteVolumeGeometry<dim>           &geometry,
+                const std::vector<double>                 &phi,
+                const std::vector<double>                 &pressure,
+                const std::vector<dealii::Tensor<1, dim>> &velocity) const;
+
+    /** The tangential velocity of boundary face @p j's cell against the wall.
+     */
+    dealii::Tensor<1, dim>
+    wall_slip_velocity(
+      const FiniteVolumeGeometry<dim>           &geometry,
+      const unsigned int                         j,
+      const std::vector<dealii::Tensor<1, dim>> &velocity) const;
+
+    /**
+     * Build the AMG hierarchy for the current restricted system: scalar
+     * (face form), or for dim components with the rigid motions and the
+     * dilation of the cells' centroids @p centroid (restricted rows) as
+     * near null space.
+     */
+    void
+    build_amg(const std::vector<dealii::TrilinosWrappers::MPI::Vector>
+                *centroid = nullptr);
+
+    /**
+     * CG on the restricted system from @p x (kept rows of a full vector)
+     * for right-hand side @p rhs; a failure with a hierarchy of an earlier
+     * pass rebuilds it with @p build and tries again. Returns the
+     * iterations.
+     */
+    unsigned int
+    solve(dealii::TrilinosWrappers::MPI::Vector       &x,
+          const dealii::TrilinosWrappers::MPI::Vector &rhs,
+          bool                                        &fresh,
+          const std::function<void()>                 &build);
+
+    /** The face form of apply() (see there). */
+    void
+    apply_faces(const FiniteVolumeGeometry<dim>     &geometry,
+                GhostExchange<dim>                  &exchange,
+                const std::vector<double>           &phi,
+                const std::vector<double>           &pressure,
+                const std::vector<double>           &distance,
+                const std::vector<double>           &wall_bound,
+                const double                         dt,
+                std::vector<dealii::Tensor<1, dim>> &velocity,
+                FrictionResult                      &result);
+
+    /** The strain-rate form of apply() (see there). */
+    void
+    apply_cells(const FiniteVolumeGeometry<dim>     &geometry,
+                GhostExchange<dim>                  &exchange,
+                const std::vector<double>           &phi,
+                const std::vector<double>           &pressure,
+                const std::vector<double>           &wall_bound,
+                const double                         dt,
+                std::vector<dealii::Tensor<1, dim>> &velocity,
+                FrictionResult                      &result);
+
     /**
      * p_s on interior face @p i: interpolated between the centroids, or to
      * zero at a free surface inside the cell without pressure.
@@ -136,17 +232,22 @@ namespace Sable
                   const std::vector<double>       &pressure,
                   const std::vector<double>       &distance);
 
-    RunParameters                             run;
-    const BoundaryConditions<dim>            *bc = nullptr;
-    std::unique_ptr<FrictionModel<dim>>       model;
-    std::string                               model_name;
-    bool                                      bulk = false, wall = false;
+    RunParameters                       run;
+    const BoundaryConditions<dim>      *bc = nullptr;
+    std::unique_ptr<FrictionModel<dim>> model;
+    std::string                         model_name;
+    bool                                bulk = false, wall = false;
+    StressForm                          form = StressForm::face;
+    /** The factor alpha of the fit's residual in the strain-rate form. */
+    double                                    alpha            = 0.5;
     double                                    delta            = 1e-3;
     unsigned int                              max_passes       = 30;
     double                                    slip_tolerance   = 1e-3;
     double                                    linear_tolerance = 1e-8;
     dealii::TrilinosWrappers::SparsityPattern sparsity;
     dealii::TrilinosWrappers::SparseMatrix    matrix;
+    /** The strain-rate form's operator. */
+    StrainRateOperator<dim> strain_rate;
     /** matrix on the cells that friction couples (the others keep v*). */
     RestrictedSystem system;
     /**
@@ -160,6 +261,9 @@ namespace Sable
     std::vector<char> face_slip, wall_slip;
     /** The shear (slip) rate of every face in the last pass, in 1/s. */
     std::vector<double> face_rate, wall_rate;
+    /** The same for every cell in the strain-rate form (rate sqrt(2 D':D')). */
+    std::vector<char>   cell_slip;
+    std::vector<double> cell_rate;
   };
 } // namespace Sable
 

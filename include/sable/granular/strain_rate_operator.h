@@ -1,0 +1,124 @@
+#ifndef sable_granular_strain_rate_operator_h
+#define sable_granular_strain_rate_operator_h
+
+#include <deal.II/base/index_set.h>
+#include <deal.II/base/tensor.h>
+#include <deal.II/lac/trilinos_sparse_matrix.h>
+#include <deal.II/lac/trilinos_sparsity_pattern.h>
+#include <deal.II/lac/trilinos_vector.h>
+
+#include <sable/mesh/finite_volume_geometry.h>
+
+#include <vector>
+
+namespace Sable
+{
+  /**
+   * The deviatoric strain rate of the cell velocities, and the matrix of a
+   * viscous stress 2 eta D' on it: the discrete operator of a frictional
+   * stress tau = mu p_s D'/|D'| treated by Kacanov's method (eta lagged
+   * from the last pass).
+   *
+   * Every owned cell c has a least-squares velocity gradient over the
+   * centroids of its face neighbours that carry grains (weights
+   * 1/|x_n - x_c|^2, exact for linear fields). The energy of cell c is
+   *
+   *   V_c eta_c ( D'_c : D'_c + alpha mean_n |v_n - v_c - G_c (x_n - x_c)|^2
+   *                                    / |x_n - x_c|^2 ),
+   *
+   * D'_c = dev sym G_c. Both terms vanish on rigid motions (so a drum's bed
+   * turns without friction) and on uniform dilation (which p_s owns); the
+   * second, the residual of the fit, vanishes on every linear field and
+   * controls the checkerboard modes that a centred gradient does not see.
+   * Its Hessian, sum_c 2 V_c eta_c (B_c^T B_c + alpha R_c^T R_c), is
+   * symmetric positive semidefinite by construction and couples the dim
+   * components of a cell and its neighbours' neighbours (dim x dim blocks
+   * on the two-ring of the face graph). The owner of c adds its energy,
+   * also into the rows of ghost neighbours.
+   *
+   * The unknowns are numbered dim * (cell dof) + component, so that a
+   * cell's components are consecutive and on its owner.
+   */
+  template <int dim>
+  class StrainRateOperator
+  {
+  public:
+    /**
+     * The index sets and the sparsity of @p geometry's mesh (every face
+     * neighbour in every stencil, whichever carry grains later).
+     */
+    void
+    reinit(const FiniteVolumeGeometry<dim> &geometry);
+
+    /**
+     * The stencils and gradient weights of the owned cells, over the
+     * neighbours n with @p member[n] (cells that carry grains). A cell
+     * whose members do not span the space (fewer than dim independent
+     * directions) has no gradient.
+     */
+    void
+    update_stencils(const FiniteVolumeGeometry<dim> &geometry,
+                    const std::vector<char>         &member);
+
+    /** Whether owned cell @p c has a gradient (see update_stencils()). */
+    bool
+    has_gradient(const unsigned int c) const
+    {
+      return start[c + 1] > start[c];
+    }
+
+    /** The cells of the stencil of owned cell @p c (c first). */
+    std::vector<unsigned int>
+    stencil(const unsigned int c) const
+    {
+      return {members.begin() + start[c], members.begin() + start[c + 1]};
+    }
+
+    /**
+     * The deviatoric strain rate dev sym G of owned cell @p c, for cell
+     * velocities @p velocity (ghosts valid); zero without a gradient.
+     */
+    dealii::Tensor<2, dim>
+    deviatoric_strain_rate(
+      const unsigned int                         c,
+      const std::vector<dealii::Tensor<1, dim>> &velocity) const;
+
+    /**
+     * Add the Hessian of cell @p c's energy with viscosity @p eta (a
+     * viscous stress 2 eta D') and fit-residual factor @p alpha into
+     * @p matrix (built on sparsity()).
+     */
+    void
+    add_cell(const FiniteVolumeGeometry<dim>        &geometry,
+             const unsigned int                      c,
+             const double                            eta,
+             const double                            alpha,
+             dealii::TrilinosWrappers::SparseMatrix &matrix) const;
+
+    /** The global row of component @p d of the cell with dof @p dof. */
+    static dealii::types::global_dof_index
+    row(const dealii::types::global_dof_index dof, const unsigned int d)
+    {
+      return dim * dof + d;
+    }
+
+    /** The owned rows (dim per owned cell). */
+    dealii::IndexSet owned;
+    /** The owned and ghost rows. */
+    dealii::IndexSet relevant;
+    /** The pattern of the operator plus a mass on every row. */
+    dealii::TrilinosWrappers::SparsityPattern sparsity;
+
+  private:
+    /**
+     * The stencils (CSR over the local cells, empty for ghosts and for
+     * cells without a gradient): the cells, their centroids' offsets
+     * from c's (zero for c), and the weights g_k with
+     * G_c = sum_k v_k (x) g_k.
+     */
+    std::vector<unsigned int>           start, members;
+    std::vector<dealii::Tensor<1, dim>> offsets, weights;
+  };
+} // namespace Sable
+
+#endif

@@ -1,0 +1,235 @@
+#include <deal.II/base/symmetric_tensor.h>
+#include <deal.II/lac/full_matrix.h>
+
+#include <sable/granular/strain_rate_operator.h>
+
+#include <algorithm>
+
+namespace Sable
+{
+  using namespace dealii;
+
+  namespace
+  {
+    /**
+     * The face neighbours of local cell @p c, sorted, each once, with the
+     * vector from c's centroid to theirs (from the faces, so that it is
+     * right across a periodic boundary too).
+     */
+    template <int dim>
+    std::vector<std::pair<unsigned int, Tensor<1, dim>>>
+    neighbours(const FiniteVolumeGeometry<dim> &geometry, const unsigned int c)
+    {
+      std::vector<std::pair<unsigned int, Tensor<1, dim>>> result;
+      for (unsigned int k = geometry.cell_face_start[c];
+           k < geometry.cell_face_start[c + 1];
+           ++k)
+        {
+          const auto &f = geometry.interior_faces[geometry.cell_faces[k]];
+          const Tensor<1, dim> dx = f.distance * f.direction;
+          if (f.a == c)
+            result.emplace_back(f.b, dx);
+          else
+            result.emplace_back(f.a, -dx);
+        }
+      const auto by_cell = [](const auto &x, const auto &y) {
+        return x.first < y.first;
+      };
+      std::sort(result.begin(), result.end(), by_cell);
+      result.erase(std::unique(result.begin(),
+                               result.end(),
+                               [](const auto &x, const auto &y) {
+                                 return x.first == y.first;
+                               }),
+                   result.end());
+      return result;
+    }
+  } // namespace
+
+
+  template <int dim>
+  void
+  StrainRateOperator<dim>::reinit(const FiniteVolumeGeometry<dim> &geometry)
+  {
+    const auto                          &cells = geometry.cells;
+    std::vector<types::global_dof_index> owned_rows, relevant_rows;
+    for (const auto &cell : cells)
+      for (unsigned int d = 0; d < dim; ++d)
+        {
+          relevant_rows.push_back(row(cell.dof, d));
+          if (cell.owned)
+            owned_rows.push_back(row(cell.dof, d));
+        }
+    std::sort(owned_rows.begin(), owned_rows.end());
+    std::sort(relevant_rows.begin(), relevant_rows.end());
+    owned = relevant = IndexSet(dim * geometry.owned_dofs.size());
+    owned.add_indices(owned_rows.begin(), owned_rows.end());
+    relevant.add_indices(relevant_rows.begin(), relevant_rows.end());
+    owned.compress();
+    relevant.compress();
+
+    // Every pair of cells in a stencil couples all their components; the
+    // owner of the stencil writes the rows of its ghost members too.
+    sparsity.reinit(owned, owned, relevant, geometry.communicator);
+    std::vector<types::global_dof_index> columns;
+    for (unsigned int c = 0; c < cells.size(); ++c)
+      if (cells[c].owned)
+        {
+          std::vector<unsigned int> group{c};
+          for (const auto &n : neighbours(geometry, c))
+            group.push_back(n.first);
+          columns.clear();
+          for (const unsigned int l : group)
+            for (unsigned int d = 0; d < dim; ++d)
+              columns.push_back(row(cells[l].dof, d));
+          std::sort(columns.begin(), columns.end());
+          for (const unsigned int k : group)
+            for (unsigned int d = 0; d < dim; ++d)
+              sparsity.add_entries(row(cells[k].dof, d),
+                                   columns.begin(),
+                                   columns.end());
+        }
+    sparsity.compress();
+    start.assign(cells.size() + 1, 0);
+    members.clear();
+    offsets.clear();
+    weights.clear();
+  }
+
+
+  template <int dim>
+  void
+  StrainRateOperator<dim>::update_stencils(
+    const FiniteVolumeGeometry<dim> &geometry,
+    const std::vector<char>         &member)
+  {
+    const auto &cells = geometry.cells;
+    start.assign(cells.size() + 1, 0);
+    members.clear();
+    offsets.clear();
+    weights.clear();
+    for (unsigned int c = 0; c < cells.size(); ++c)
+      {
+        start[c] = members.size();
+        if (!cells[c].owned || !member[c])
+          continue;
+        // Least squares with weights 1/|dx|^2: G = sum_n w (v_n - v_c)
+        // (M^-1 dx_n)^T, M = sum_n w dx_n dx_n^T.
+        SymmetricTensor<2, dim>                              M;
+        std::vector<std::pair<unsigned int, Tensor<1, dim>>> used;
+        for (const auto &n : neighbours(geometry, c))
+          if (member[n.first])
+            {
+              M += symmetrize(outer_product(n.second, n.second)) /
+                   n.second.norm_square();
+              used.push_back(n);
+            }
+        // A stencil that does not span the space (a grain cell with one
+        // neighbour, or all in a line) gives no gradient.
+        if (used.empty())
+          continue;
+        const auto lambda = eigenvalues(M);
+        if (lambda[dim - 1] < 1e-3 * lambda[0])
+          continue;
+        const SymmetricTensor<2, dim> Minv = invert(M);
+        members.push_back(c);
+        offsets.emplace_back();
+        weights.emplace_back();
+        const unsigned int self = weights.size() - 1;
+        for (const auto &n : used)
+          {
+            const Tensor<1, dim> g = Minv * n.second / n.second.norm_square();
+            members.push_back(n.first);
+            offsets.push_back(n.second);
+            weights.push_back(g);
+            weights[self] -= g;
+          }
+      }
+    start[cells.size()] = members.size();
+  }
+
+
+  template <int dim>
+  Tensor<2, dim>
+  StrainRateOperator<dim>::deviatoric_strain_rate(
+    const unsigned int                 c,
+    const std::vector<Tensor<1, dim>> &velocity) const
+  {
+    Tensor<2, dim> G;
+    for (unsigned int k = start[c]; k < start[c + 1]; ++k)
+      G += outer_product(velocity[members[k]], weights[k]);
+    Tensor<2, dim> D = 0.5 * (G + transpose(G));
+    const double   t = trace(D) / dim;
+    for (unsigned int d = 0; d < dim; ++d)
+      D[d][d] -= t;
+    return D;
+  }
+
+
+  template <int dim>
+  void
+  StrainRateOperator<dim>::add_cell(
+    const FiniteVolumeGeometry<dim> &geometry,
+    const unsigned int               c,
+    const double                     eta,
+    const double                     alpha,
+    TrilinosWrappers::SparseMatrix  &matrix) const
+  {
+    const auto        &cells = geometry.cells;
+    const unsigned int first = start[c], m = start[c + 1] - start[c];
+    if (m == 0)
+      return;
+    // T[k dim + p] = dev sym (e_p (x) g_k): what unit velocity p of member
+    // k contributes to D'.
+    std::vector<Tensor<2, dim>> T(m * dim);
+    for (unsigned int k = 0; k < m; ++k)
+      for (unsigned int p = 0; p < dim; ++p)
+        {
+          Tensor<2, dim> &t = T[k * dim + p];
+          const auto     &g = weights[first + k];
+          for (unsigned int j = 0; j < dim; ++j)
+            {
+              t[p][j] += 0.5 * g[j];
+              t[j][p] += 0.5 * g[j];
+            }
+          for (unsigned int d = 0; d < dim; ++d)
+            t[d][d] -= g[p] / dim;
+        }
+    // The fit's residual at neighbour n, r_n = sum_k beta_nk v_k, with
+    // beta_nk = [k = n] - [k = c] - g_k . dx_n (the same for every
+    // component); its energy is the mean over n of w_n |r_n|^2.
+    FullMatrix<double> S(m, m);
+    for (unsigned int n = 1; n < m; ++n)
+      {
+        const Tensor<1, dim> &dx = offsets[first + n];
+        const double          w  = 1. / (dx.norm_square() * (m - 1));
+        std::vector<double>   beta(m);
+        for (unsigned int k = 0; k < m; ++k)
+          beta[k] = (k == n) - (k == 0) - weights[first + k] * dx;
+        for (unsigned int k = 0; k < m; ++k)
+          for (unsigned int l = 0; l < m; ++l)
+            S(k, l) += w * beta[k] * beta[l];
+      }
+    const double                         scale = 2 * cells[c].volume * eta;
+    FullMatrix<double>                   local(m * dim, m * dim);
+    std::vector<types::global_dof_index> indices(m * dim);
+    for (unsigned int k = 0; k < m; ++k)
+      for (unsigned int p = 0; p < dim; ++p)
+        {
+          const unsigned int i = k * dim + p;
+          indices[i]           = row(cells[members[first + k]].dof, p);
+          for (unsigned int l = 0; l < m; ++l)
+            for (unsigned int q = 0; q < dim; ++q)
+              {
+                const unsigned int j = l * dim + q;
+                local(i, j)          = scale * (scalar_product(T[i], T[j]) +
+                                       (p == q ? alpha * S(k, l) : 0.));
+              }
+        }
+    matrix.add(indices, local);
+  }
+
+
+  template class StrainRateOperator<2>;
+  template class StrainRateOperator<3>;
+} // namespace Sable
