@@ -137,7 +137,7 @@ def inclined(args):
             s = run(args.sable, prm,
                     os.path.join(args.runs, "inclined", "l%d_%.1f" % (level, th)),
                     [gravity(th), "Mesh refinement/Initial global refinement=%d" % level,
-                     "Time stepping/End time=0.4"], args.np, args.reuse)
+                     "Time stepping/End time=0.4"] + args.set, args.np, args.reuse)
             t, v = s["time"], s["region_velocity_x"]
             # Mean acceleration over the second half of the run.
             i = next(k for k, x in enumerate(t) if x >= 0.2)
@@ -207,7 +207,8 @@ def janssen(args):
                     ["Initial condition/Box/Upper corner=0.05,%g" % H,
                      "Mesh refinement/Initial global refinement=%d" % level,
                      "Postprocess/Region average/Upper corner=-0.0125,%g" % h,
-                     "Time stepping/End time=0.2"], args.np, args.reuse)
+                     "Time stepping/End time=0.2"] + args.set, args.np,
+                    args.reuse)
             # Average over 0.1-0.2 s of the discharge; the fill height from
             # the solid volume in the slot (0.1 m wide, packed).
             idx = [k for k, t in enumerate(s["time"]) if t >= 0.1]

@@ -143,6 +143,13 @@ namespace Sable
           local_rows.push_back(r);
         }
     int n_local = local_rows.size(), n_global = 0, end = 0;
+    // Whole blocks on every rank (a block is one owner's cell).
+    int whole = n_local % block == 0 ? 1 : 0, all_whole = 0;
+    comm.MinAll(&whole, &all_whole, 1);
+    AssertThrow(all_whole == 1,
+                ExcMessage("RestrictedSystem: the kept rows of a rank are "
+                           "not whole blocks of " +
+                           std::to_string(block) + " rows."));
     int status = comm.SumAll(&n_local, &n_global, 1);
     status += comm.ScanSum(&n_local, &end, 1);
     const int offset = end - n_local;

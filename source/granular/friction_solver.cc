@@ -63,8 +63,9 @@ namespace Sable
                       "30",
                       Patterns::Integer(1, 1000),
                       "At most this many passes per step over the set of "
-                      "faces that slip (one AMG set-up and dim CG solves "
-                      "each); the passes stop when the set no longer changes "
+                      "faces that slip (dim CG solves each, one in the "
+                      "strain-rate form, with the AMG hierarchy of the "
+                      "first); the passes stop when the set no longer changes "
                       "(usually after one pass at rest, a few when a pile "
                       "starts or stops). Where it flows, the slip rates "
                       "converge slowly; what is left carries over to the "
@@ -186,6 +187,21 @@ namespace Sable
     changed += counts && now != static_cast<bool>(slip);
     slip = now;
     rate = r;
+  }
+
+
+  template <int dim>
+  void
+  FrictionSolver<dim>::PassChange::update_viscosity(const double r,
+                                                    char        &slip,
+                                                    double      &rate)
+  {
+    const double lagged = slip ? std::max(rate, 2 * delta) : 2 * delta;
+    const double now    = std::max(r, 2 * delta);
+    ratio               = std::max(ratio, r / lagged);
+    rate_change         = std::max(rate_change, std::abs(now - lagged) / now);
+    slip                = r > 2 * delta;
+    rate                = r;
   }
 
 
@@ -743,10 +759,9 @@ namespace Sable
             {
               const Tensor<2, dim> D =
                 strain_rate.deviatoric_strain_rate(c, velocity);
-              change.update(std::sqrt(2 * scalar_product(D, D)),
-                            cell_slip[c],
-                            cell_rate[c],
-                            true);
+              change.update_viscosity(std::sqrt(2 * scalar_product(D, D)),
+                                      cell_slip[c],
+                                      cell_rate[c]);
             }
         for (unsigned int j = 0; j < nb; ++j)
           if (wall_bound[j] > 0)

@@ -286,8 +286,9 @@ namespace Sable
       return s;
     }
 
-    /** Format tag of the files: bump it when their layout changes. */
-    constexpr unsigned int format_version = 3;
+    /** Format tag of the files: bump it when their layout changes (4: the
+     * friction warm start holds the cells of the strain-rate form). */
+    constexpr unsigned int format_version = 4;
   } // namespace
 
   template <int dim>

@@ -58,7 +58,17 @@ namespace Sable
    * holds, at the rate delta of regularisation, and a yielding face never
    * carries more than mu p. Walls: Coulomb friction mu_w p_s against the
    * wall velocity, or at a rough (no-slip) wall the bulk friction; both on
-   * the tangential slip only. See doc/theory.md.
+   * the tangential slip only.
+   *
+   * "Stress form = strain rate" replaces the face law by the stress of a
+   * granular material, tau = mu p_s D'/|D'| per cell (StrainRateOperator),
+   * by Kacanov's method: each pass solves one coupled SPD system (all
+   * components, AMG-CG with the rigid motions as near null space) with the
+   * viscosity mu p_s / max(rate, 2 delta) of the last pass's rate, which
+   * also weighs the fit's residual. (Without that term, alpha = 0, the
+   * passes are a majorisation of the convex Huber energy and cannot
+   * diverge; with it they are a fixed-point iteration.) What a step leaves
+   * unsettled carries over as a lagged rate. See doc/theory.md.
    */
   template <int dim>
   class FrictionSolver
@@ -143,13 +153,22 @@ namespace Sable
       double       ratio       = 0;
       double       rate_change = 0;
       /**
-       * A face, wall or cell with shear rate @p r after the pass, whose
+       * A face or wall with shear rate @p r after the pass, whose
        * state (@p slip, @p rate of the last pass) set its coefficient:
        * it slips when r > 2 delta; the ratio of its traction to its bound is
        * r over the rate of its coefficient.
        */
       void
       update(const double r, char &slip, double &rate, const bool counts);
+
+      /**
+       * The same for a cell of the strain-rate form, where stick and slip
+       * are one smooth law (the viscosity mu p / max(r, 2 delta)): a cell
+       * crossing 2 delta is no change of its own; the change is that of
+       * the viscosity, |max(rate, 2 delta) / max(r, 2 delta) - 1|.
+       */
+      void
+      update_viscosity(const double r, char &slip, double &rate);
     };
 
     /** The rate in the coefficient bound / rate of a face or cell. */
