@@ -270,6 +270,28 @@ namespace Sable
 
 
   template <int dim>
+  bool
+  FrictionSolver<dim>::settled(const FiniteVolumeGeometry<dim>   &geometry,
+                               const std::vector<double>         &wall_bound,
+                               const std::vector<Tensor<1, dim>> &velocity,
+                               PassChange                        &change,
+                               FrictionResult                    &result)
+  {
+    for (unsigned int j = 0; j < geometry.boundary_faces.size(); ++j)
+      if (wall_bound[j] > 0)
+        change.update(wall_slip_velocity(geometry, j, velocity).norm() /
+                        geometry.boundary_faces[j].distance,
+                      wall_slip[j],
+                      wall_rate[j],
+                      true);
+    const MPI_Comm comm = geometry.communicator;
+    result.stress_ratio = Utilities::MPI::max(change.ratio, comm);
+    return Utilities::MPI::sum(change.changed, comm) == 0 &&
+           Utilities::MPI::max(change.rate_change, comm) <= slip_tolerance;
+  }
+
+
+  template <int dim>
   void
   FrictionSolver<dim>::build_amg(
     const std::vector<TrilinosWrappers::MPI::Vector> *centroid)
@@ -575,16 +597,7 @@ namespace Sable
                             face_rate[i],
                             cells[f.a].owned || cells[f.b].owned);
             }
-        for (unsigned int j = 0; j < nb; ++j)
-          if (wall_bound[j] > 0)
-            change.update(wall_slip_velocity(geometry, j, velocity).norm() /
-                            geometry.boundary_faces[j].distance,
-                          wall_slip[j],
-                          wall_rate[j],
-                          true);
-        result.stress_ratio = Utilities::MPI::max(change.ratio, comm);
-        if (Utilities::MPI::sum(change.changed, comm) == 0 &&
-            Utilities::MPI::max(change.rate_change, comm) <= slip_tolerance)
+        if (settled(geometry, wall_bound, velocity, change, result))
           break;
       }
   }
@@ -763,16 +776,7 @@ namespace Sable
                                       cell_slip[c],
                                       cell_rate[c]);
             }
-        for (unsigned int j = 0; j < nb; ++j)
-          if (wall_bound[j] > 0)
-            change.update(wall_slip_velocity(geometry, j, velocity).norm() /
-                            geometry.boundary_faces[j].distance,
-                          wall_slip[j],
-                          wall_rate[j],
-                          true);
-        result.stress_ratio = Utilities::MPI::max(change.ratio, comm);
-        if (Utilities::MPI::sum(change.changed, comm) == 0 &&
-            Utilities::MPI::max(change.rate_change, comm) <= slip_tolerance)
+        if (settled(geometry, wall_bound, velocity, change, result))
           break;
       }
   }

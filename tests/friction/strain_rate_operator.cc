@@ -7,35 +7,17 @@
 //   translations, the rigid rotation and the uniform dilation (M v = 0);
 // - on a linear field v.Mv (twice its energy) is the exact
 //   sum_c 2 V_c eta_c D':D' (the fit's residual vanishes there).
-#include <deal.II/base/mpi.h>
-#include <deal.II/distributed/tria.h>
-#include <deal.II/dofs/dof_handler.h>
-#include <deal.II/fe/fe_dgq.h>
-#include <deal.II/grid/grid_generator.h>
-
+// (The meshes and the hash are those of the solid-pressure tests.)
 #include <sable/granular/strain_rate_operator.h>
-#include <sable/mesh/finite_volume_geometry.h>
-#include <sable/mesh/ghost_exchange.h>
 
-#include <cmath>
-#include <fstream>
-#include <sstream>
+#include "../solid_pressure/qp_setup.h"
 
-using namespace dealii;
-using namespace Sable;
+#include <algorithm>
+
+using namespace SableTest;
 
 namespace
 {
-  /** A pseudo-random number in [0,1) from a point: the same on every rank. */
-  double
-  hash(const Point<2> &x, const double seed)
-  {
-    const double s =
-      std::sin(12.9898 * x[0] * 97.1 + 78.233 * x[1] * 53.3 + seed) *
-      43758.5453;
-    return s - std::floor(s);
-  }
-
   /** The velocity field a + B x at every local cell. */
   std::vector<Tensor<1, 2>>
   linear_field(const FiniteVolumeGeometry<2> &geometry,
@@ -65,33 +47,9 @@ namespace
   void
   check(const bool disc, std::ostream &out)
   {
-    parallel::distributed::Triangulation<2> tria(MPI_COMM_WORLD);
-    if (disc)
-      {
-        GridGenerator::hyper_ball(tria, Point<2>(), 0.1);
-        tria.refine_global(3);
-      }
-    else
-      {
-        GridGenerator::subdivided_hyper_rectangle(
-          tria, {8, 8}, Point<2>(), Point<2>(1, 1), true);
-        tria.refine_global(1);
-        for (unsigned int r = 0; r < 2; ++r)
-          {
-            for (const auto &cell : tria.active_cell_iterators())
-              if (cell->is_locally_owned() &&
-                  cell->center().distance(Point<2>(0.4, 0.35)) < 0.22)
-                cell->set_refine_flag();
-            tria.execute_coarsening_and_refinement();
-          }
-      }
-    FE_DGQ<2>     fe(0);
-    DoFHandler<2> dof_handler(tria);
-    dof_handler.distribute_dofs(fe);
-    BoundaryConditions<2>   bc;
-    FiniteVolumeGeometry<2> geometry;
-    geometry.reinit(dof_handler, bc);
-    const auto &cells = geometry.cells;
+    const QPCase                   setup(disc, false);
+    const FiniteVolumeGeometry<2> &geometry = setup.geometry;
+    const auto                    &cells    = geometry.cells;
 
     StrainRateOperator<2> op;
     op.reinit(geometry);
@@ -239,11 +197,5 @@ namespace
 int
 main(int argc, char **argv)
 {
-  Utilities::MPI::MPI_InitFinalize mpi(argc, argv, 1);
-  std::ostringstream               out;
-  check(false, out);
-  check(true, out);
-  if (Utilities::MPI::this_mpi_process(MPI_COMM_WORLD) == 0)
-    std::ofstream("output") << out.str();
-  return 0;
+  return run_on_both_meshes(argc, argv, check);
 }

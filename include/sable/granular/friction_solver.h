@@ -171,6 +171,19 @@ namespace Sable
       update_viscosity(const double r, char &slip, double &rate);
     };
 
+    /**
+     * The walls' part of a pass's change (see PassChange::update), the
+     * statistics' stress ratio, and whether the passes may end: no face or
+     * wall changed between stick and slip and no rate (or viscosity)
+     * changed by more than the tolerance, on any rank. Collective.
+     */
+    bool
+    settled(const FiniteVolumeGeometry<dim>           &geometry,
+            const std::vector<double>                 &wall_bound,
+            const std::vector<dealii::Tensor<1, dim>> &velocity,
+            PassChange                                &change,
+            FrictionResult                            &result);
+
     /** The rate in the coefficient bound / rate of a face or cell. */
     double
     lagged_rate(const bool slip, const double rate) const
