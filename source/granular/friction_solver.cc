@@ -349,10 +349,11 @@ namespace Sable
 
   template <int dim>
   unsigned int
-  FrictionSolver<dim>::solve(TrilinosWrappers::MPI::Vector       &x,
-                             const TrilinosWrappers::MPI::Vector &rhs,
-                             bool                                &fresh,
-                             const std::function<void()>         &build)
+  FrictionSolver<dim>::solve(
+    TrilinosWrappers::MPI::Vector                    &x,
+    const TrilinosWrappers::MPI::Vector              &rhs,
+    bool                                             &fresh,
+    const std::vector<TrilinosWrappers::MPI::Vector> *centroid)
   {
     TrilinosWrappers::MPI::Vector xs = system.vector(), bs = system.vector();
     system.restrict(x, xs);
@@ -377,7 +378,7 @@ namespace Sable
                                    std::to_string(e.last_step) +
                                    " iterations. The run stops."));
             xs = start;
-            build();
+            build_amg(centroid);
             fresh = true;
           }
       }
@@ -575,8 +576,7 @@ namespace Sable
               if (cells[c].owned)
                 x.begin()[cells[c].position] = velocity[c][d];
             x.compress(VectorOperation::insert);
-            result.linear_iterations +=
-              solve(x, rhs[d], fresh, [this]() { build_amg(); });
+            result.linear_iterations += solve(x, rhs[d], fresh);
             for (unsigned int c = 0; c < n; ++c)
               if (cells[c].owned)
                 velocity[c][d] = x.begin()[cells[c].position];
@@ -758,8 +758,7 @@ namespace Sable
             for (unsigned int d = 0; d < dim; ++d)
               x.begin()[dim * cells[c].position + d] = velocity[c][d];
         x.compress(VectorOperation::insert);
-        result.linear_iterations +=
-          solve(x, rhs, fresh, [&]() { build_amg(&centroid); });
+        result.linear_iterations += solve(x, rhs, fresh, &centroid);
         for (unsigned int c = 0; c < n; ++c)
           if (cells[c].owned)
             for (unsigned int d = 0; d < dim; ++d)

@@ -17,7 +17,6 @@
 #include <sable/mesh/ghost_exchange.h>
 #include <sable/rheology/friction_model.h>
 
-#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -222,14 +221,15 @@ namespace Sable
     /**
      * CG on the restricted system from @p x (kept rows of a full vector)
      * for right-hand side @p rhs; a failure with a hierarchy of an earlier
-     * pass rebuilds it with @p build and tries again. Returns the
-     * iterations.
+     * pass (@p fresh false) rebuilds it, build_amg(@p centroid), and tries
+     * again. Returns the iterations.
      */
     unsigned int
-    solve(dealii::TrilinosWrappers::MPI::Vector       &x,
-          const dealii::TrilinosWrappers::MPI::Vector &rhs,
-          bool                                        &fresh,
-          const std::function<void()>                 &build);
+    solve(dealii::TrilinosWrappers::MPI::Vector                    &x,
+          const dealii::TrilinosWrappers::MPI::Vector              &rhs,
+          bool                                                     &fresh,
+          const std::vector<dealii::TrilinosWrappers::MPI::Vector> *centroid =
+            nullptr);
 
     /** The face form of apply() (see there). */
     void

@@ -1,6 +1,7 @@
 #ifndef sable_granular_strain_rate_operator_h
 #define sable_granular_strain_rate_operator_h
 
+#include <deal.II/base/array_view.h>
 #include <deal.II/base/index_set.h>
 #include <deal.II/base/tensor.h>
 #include <deal.II/lac/trilinos_sparse_matrix.h>
@@ -68,10 +69,11 @@ namespace Sable
     }
 
     /** The cells of the stencil of owned cell @p c (c first). */
-    std::vector<unsigned int>
+    dealii::ArrayView<const unsigned int>
     stencil(const unsigned int c) const
     {
-      return {members.begin() + start[c], members.begin() + start[c + 1]};
+      return dealii::make_array_view(members.cbegin() + start[c],
+                                     members.cbegin() + start[c + 1]);
     }
 
     /**
