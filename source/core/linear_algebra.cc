@@ -162,7 +162,11 @@ namespace Sable
               blocks = n_global / block;
     const int share  = block * (blocks / ranks + (me < blocks % ranks ? 1 : 0));
     balanced_map     = std::make_unique<Epetra_Map>(n_global, share, 0, comm);
-    to_balanced = std::make_unique<Epetra_Export>(*natural_map, *balanced_map);
+    // (Every move below is an Epetra_Import, run backwards where the data go
+    // the other way: a plan whose source map is linear is built without a
+    // directory of the target, and a forward Import moved the same vector up
+    // to 3x faster than the Export of the same move on 2 ranks.)
+    from_natural = std::make_unique<Epetra_Import>(*balanced_map, *natural_map);
     balanced_rows = IndexSet(n_global);
     if (share > 0)
       balanced_rows.add_range(balanced_map->MinMyGID(),
@@ -237,13 +241,13 @@ namespace Sable
                            std::to_string(status) +
                            " (are the set vectors on the matrix's rows?)"));
     // (Epetra's fused-transfer constructor crashes when a rank keeps no
-    // row: the rows move by an ordinary export.)
+    // row: the rows move by an ordinary import.)
     Epetra_CrsMatrix balanced(Copy, *balanced_map, 0);
-    status += balanced.Export(natural, *to_balanced, Insert);
+    status += balanced.Import(natural, *from_natural, Insert);
     status += balanced.FillComplete(*balanced_map, *balanced_map);
     AssertThrow(status == 0,
                 ExcMessage("RestrictedSystem: Epetra error " +
-                           std::to_string(status) + " in the export"));
+                           std::to_string(status) + " moving the rows"));
     // deal.II's copy keeps the storage order of its source.
     restricted.reinit(balanced, false);
     // (One more: a non-null array for a rank that keeps no row.)
@@ -253,8 +257,8 @@ namespace Sable
     natural_entries  = std::make_unique<Epetra_Map>(-1, n_entries, 0, comm);
     balanced_entries = std::make_unique<Epetra_Map>(
       -1, balanced.NumMyNonzeros(), held.data(), 0, comm);
-    to_balanced_entries =
-      std::make_unique<Epetra_Export>(*natural_entries, *balanced_entries);
+    from_natural_entries =
+      std::make_unique<Epetra_Import>(*balanced_entries, *natural_entries);
     natural_values  = std::make_unique<Epetra_Vector>(*natural_entries);
     balanced_values = std::make_unique<Epetra_Vector>(*balanced_entries);
     built           = true;
@@ -286,7 +290,7 @@ namespace Sable
             natural[t] = entry_diagonal[t] ? values[entry_position[t]] : 0.;
       }
     Epetra_Vector &balanced = *balanced_values;
-    status += balanced.Export(natural, *to_balanced_entries, Insert);
+    status += balanced.Import(natural, *from_natural_entries, Insert);
     AssertThrow(status == 0,
                 ExcMessage("RestrictedSystem: Epetra error " +
                            std::to_string(status) + " moving the values"));
@@ -316,7 +320,7 @@ namespace Sable
     for (unsigned int k = 0; k < local_rows.size(); ++k)
       natural[k] = f[local_rows[k]];
     const int status =
-      x.trilinos_vector().Export(natural, *to_balanced, Insert);
+      x.trilinos_vector().Import(natural, *from_natural, Insert);
     AssertThrow(status == 0,
                 ExcMessage("RestrictedSystem::restrict: Epetra error " +
                            std::to_string(status)));
@@ -329,7 +333,7 @@ namespace Sable
   {
     Epetra_Vector natural(*natural_map);
     const int     status =
-      natural.Import(x.trilinos_vector(), *to_balanced, Insert);
+      natural.Export(x.trilinos_vector(), *from_natural, Insert);
     AssertThrow(status == 0,
                 ExcMessage("RestrictedSystem::extend: Epetra error " +
                            std::to_string(status)));

@@ -1,3 +1,4 @@
+#include <deal.II/base/array_view.h>
 #include <deal.II/base/mpi.h>
 #include <deal.II/lac/solver_cg.h>
 #include <deal.II/lac/solver_control.h>
@@ -5,6 +6,7 @@
 
 #include <sable/solid_pressure/solver.h>
 
+#include <array>
 #include <memory>
 
 namespace Sable
@@ -17,7 +19,8 @@ namespace Sable
    * iteration guesses the set P where p > 0 from p - (A p - b)/diag(A) > 0,
    * solves A_PP p_P = b_P with p = 0 elsewhere by CG preconditioned with
    * Trilinos ML AMG, and stops when the set no longer changes and the
-   * residual is below the tolerance. Warm-started from the last step's p_s,
+   * residual is below the tolerance. Warm-started from the last step's p_s
+   * and its set: the first guess also keeps every cell where that p_s > 0,
    * so in a steady flow it needs one or two outer iterations. A cold start
    * (p = 0) begins either from the cells the predictor leaves packed or from
    * the solution of the same QP on nested coarsenings of the mesh (Galerkin
@@ -275,23 +278,42 @@ namespace Sable
       AssertThrow(p.trilinos_partitioner().SameAs(
                     level.rhs.trilinos_partitioner()),
                   ExcMessage("active set: p_s is not on the QP's rows"));
+      // (Written through the local storage only, so none of them needs a
+      // compress(): that is a collective exchange each time.)
       TrilinosWrappers::MPI::Vector lambda(level.rhs), rhs(level.rhs),
-        free(level.rhs), previous(level.rhs);
+        free(level.rhs);
       // The finest level keeps its system between steps: while its rows stay
       // (those of a kept hierarchy), a new set only refills the values.
       RestrictedSystem  local_system;
       RestrictedSystem &system =
         level.cache ? level.cache->system : local_system;
+      AMGCache *const               c = level.cache;
+      TrilinosWrappers::MPI::Vector x, b;
       for (unsigned int outer = 1; outer <= max_outer; ++outer)
         {
           level.matrix->vmult(lambda, p);
           lambda -= level.rhs;
           // The new guess of P. From a cold start the set would grow by
           // about one cell layer per iteration; begin instead from every
-          // cell that the predictor leaves (nearly) packed.
-          previous             = free;
-          unsigned int changes = 0, n_free = 0;
-          double       largest = 0;
+          // cell that the predictor leaves (nearly) packed. From a warm
+          // start the first guess is the Newton guess joined with the last
+          // step's set (p > 0): just after a release the Newton guess drops
+          // the top layer, which the next iteration takes back, and the
+          // kept AMG hierarchy, built with that layer, then preconditions a
+          // matrix without it (36 CG iterations instead of 16 in the 512^2
+          // bed of doc/performance.md, and a second solve).
+          //
+          // The same pass compares the guess with the set of a kept AMG
+          // hierarchy: it is reused while the set changes in few cells (it
+          // stays a good preconditioner of the nearby matrix), and rebuilt
+          // on a new mesh, a larger change, or when CG fails with it. The
+          // system of a hierarchy kept has a layer of cells around its set
+          // (with their diagonal only), so that a set that grows by a cell
+          // still fits it.
+          const bool  kept = c && c->amg;
+          double      largest = 0;
+          // changes, n_free, differ (from the kept set), outside (its rows)
+          std::array<unsigned int, 4> counts{};
           // (Through the local storage: these loops run over every cell in
           // each iteration, and a global-index lookup per entry cost more
           // than the arithmetic.)
@@ -300,23 +322,31 @@ namespace Sable
                                 *const dp = level.diagonal.begin(),
                                 *const bp = level.rhs.begin(),
                                 *const vp = level.volume_scale.begin(),
-                                *const was = previous.begin();
+                                *const sp = kept ? c->set.begin() : nullptr,
+                                *const mp = kept ? c->mask.begin() : nullptr;
             double *const fp = free.begin();
             for (unsigned int k = 0; k < n_local; ++k)
               {
                 const bool in =
                   pp[k] - lp[k] / dp[k] > 0 ||
-                  (packed && outer == 1 && bp[k] > -packed_guess * vp[k]);
+                  (outer == 1 &&
+                   (packed ? bp[k] > -packed_guess * vp[k] : pp[k] > 0));
+                counts[0] += in != (fp[k] > 0.5);
                 fp[k] = in ? 1. : 0.;
-                changes += in != (was[k] > 0.5);
-                n_free += in;
+                counts[1] += in;
                 if (in)
                   largest = std::max(largest, dp[k]);
+                if (kept)
+                  {
+                    counts[2] += in != (sp[k] > 0.5);
+                    counts[3] += in && !(mp[k] > 0.5);
+                  }
               }
           }
-          free.compress(VectorOperation::insert);
-          changes = Utilities::MPI::sum(changes, comm);
-          n_free  = Utilities::MPI::sum(n_free, comm);
+          Utilities::MPI::sum(ArrayView<const unsigned int>(counts),
+                              comm,
+                              ArrayView<unsigned int>(counts));
+          const unsigned int changes = counts[0], n_free = counts[1];
           largest = Utilities::MPI::max(largest, comm);
           if (outer > 1 && changes == 0)
             {
@@ -336,29 +366,9 @@ namespace Sable
               continue;
             }
 
-          // Reuse the AMG hierarchy while the set changes in few cells (it
-          // stays a good preconditioner of the nearby matrix); rebuild it on
-          // a new mesh, a larger change, or when CG fails with it. The
-          // system of a hierarchy kept has a layer of cells around its set
-          // (with their diagonal only), so that a set that grows by a cell
-          // still fits it.
-          AMGCache *const c     = level.cache;
-          bool            reuse = false;
-          if (c && c->amg)
-            {
-              unsigned int        differ = 0, outside = 0;
-              const double *const fp = free.begin(), *const sp = c->set.begin(),
-                                  *const mp = c->mask.begin();
-              for (unsigned int k = 0; k < n_local; ++k)
-                {
-                  const bool now = fp[k] > 0.5;
-                  differ += now != (sp[k] > 0.5);
-                  outside += now && !(mp[k] > 0.5);
-                }
-              reuse = Utilities::MPI::sum(outside, comm) == 0 &&
-                      Utilities::MPI::sum(differ, comm) <=
-                        reuse_fraction * level.rhs.size();
-            }
+          const bool reuse =
+            kept && counts[3] == 0 &&
+            counts[2] <= reuse_fraction * level.rhs.size();
           const TrilinosWrappers::MPI::Vector rows =
             reuse ? c->mask : (c ? neighbourhood(*level.matrix, free) : free);
           system.reinit(*level.matrix, rows, free);
@@ -376,9 +386,14 @@ namespace Sable
             for (unsigned int k = 0; k < n_local; ++k)
               rp[k] = fp[k] > 0.5 ? scale * bp[k] : 0.;
           }
-          rhs.compress(VectorOperation::insert);
-          TrilinosWrappers::MPI::Vector x = system.vector(),
-                                        b = system.vector();
+          // (New vectors only when the system has new rows.)
+          if (x.size() != static_cast<unsigned int>(system.size()) ||
+              !x.trilinos_partitioner().SameAs(
+                system.matrix().trilinos_matrix().RowMap()))
+            {
+              x = system.vector();
+              b = system.vector();
+            }
           system.restrict(rhs, b);
           system.restrict(p, x);
 
@@ -447,7 +462,6 @@ namespace Sable
             for (unsigned int k = 0; k < n_local; ++k)
               pp[k] = fp[k] > 0.5 ? std::max(pp[k], 0.) : 0.;
           }
-          p.compress(VectorOperation::insert);
           result.iterations = outer;
         }
     }

@@ -163,11 +163,13 @@ namespace Sable
                            const TrilinosWrappers::MPI::Vector &volume_scale,
                            const double                         p_ref)
   {
+    // (Through the local storage: a global-index lookup per entry costs
+    // more than the arithmetic, and this runs once per active-set solve.)
+    const double *const pp = p.begin(), *const lp = lambda.begin(),
+                        *const vp = volume_scale.begin();
     double r = 0;
-    for (const auto i : p.locally_owned_elements())
-      r =
-        std::max(r,
-                 std::abs(std::min(p[i] / p_ref, lambda[i] / volume_scale[i])));
+    for (unsigned int k = 0; k < p.locally_owned_size(); ++k)
+      r = std::max(r, std::abs(std::min(pp[k] / p_ref, lp[k] / vp[k])));
     return Utilities::MPI::max(r, p.get_mpi_communicator());
   }
 

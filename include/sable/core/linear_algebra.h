@@ -5,7 +5,6 @@
 #include <deal.II/lac/trilinos_vector.h>
 
 #include <Epetra_CrsMatrix.h>
-#include <Epetra_Export.h>
 #include <Epetra_Import.h>
 #include <Epetra_Map.h>
 #include <Epetra_Vector.h>
@@ -132,7 +131,7 @@ namespace Sable
     /** The kept entries in that order, and where the restricted matrix
      * stores them (on the balanced rows, in its storage order). */
     std::unique_ptr<Epetra_Map>    natural_entries, balanced_entries;
-    std::unique_ptr<Epetra_Export> to_balanced_entries;
+    std::unique_ptr<Epetra_Import> from_natural_entries;
     /** Whether the members below describe a complete build. */
     bool built = false;
     /** Rows per block of the last build. */
@@ -143,7 +142,8 @@ namespace Sable
     std::unique_ptr<Epetra_Map> natural_map;
     /** The same numbering, an equal share on each rank. */
     std::unique_ptr<Epetra_Map>    balanced_map;
-    std::unique_ptr<Epetra_Export> to_balanced;
+    /** From the natural to the balanced rows (and back, in reverse). */
+    std::unique_ptr<Epetra_Import> from_natural;
     /** Local row of @p a of each locally kept row. */
     std::vector<int>                       local_rows;
     dealii::IndexSet                       balanced_rows;
