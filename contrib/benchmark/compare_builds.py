@@ -4,7 +4,13 @@ a machine whose speed drifts: runs every build on 1 and on 2 ranks in turn,
 --rounds times (the order of the builds reversed every other round), and
 prints the least time of every column per build and rank count, with the
 1 -> 2 rank speed-up of a step: the least transport plus the least AS warm
-time (possibly from different runs, as in speedup.py).
+time (possibly from different runs, as in speedup.py), and the median and
+range of the speed-ups of the rounds (each a 1-rank and a 2-rank run seconds
+apart, in one phase of the machine). With --ceiling, every
+round also runs the first build as two independent serial copies side by
+side (sable-benchmark --independent 1), and the least step of those copies
+against the least one-rank step tells how much of one process's speed this
+machine gives each of two at the time: the ceiling of a 2-rank speed-up.
 
     contrib/benchmark/compare_builds.py --cells 262144 \\
         old=/tmp/base/build/sable-benchmark new=build/sable-benchmark
@@ -12,6 +18,7 @@ time (possibly from different runs, as in speedup.py).
 import argparse
 import math
 import os
+import statistics
 import subprocess
 import sys
 
@@ -33,6 +40,8 @@ def main():
     p.add_argument("--rounds", type=int, default=5)
     p.add_argument("--cells", type=int, default=262144,
                    help="the row to compare (a 2D box of side sqrt(cells))")
+    p.add_argument("--ceiling", action="store_true",
+                   help="also time two independent serial copies each round")
     p.add_argument("builds", nargs="+", help="label=path/to/sable-benchmark")
     a = p.parse_args()
     if any("=" not in b for b in a.builds):
@@ -42,21 +51,30 @@ def main():
     env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1",
                OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
     best = {}
+    # The step of every run, in order: a 1-rank and a 2-rank run of a round
+    # are seconds apart, so their ratio sees one phase of the machine.
+    steps = {}
+    # Ranks 0 stands for the first build's two independent copies.
     for k in range(a.rounds):
-        for label, binary in (builds if k % 2 == 0 else builds[::-1]):
-            for n in (1, 2):
-                cmd = ((["mpirun", "-np", "2"] if n == 2 else []) +
-                       [binary, "--max", str(side), "--ipopt-max", "0",
-                        "--cold-max", "0"])
-                r = subprocess.run(cmd, env=env, capture_output=True, text=True)
-                row = parse(r.stdout, a.cells)
-                if r.returncode != 0:
-                    sys.exit("%s failed:\n%s" % (" ".join(cmd), r.stderr))
-                if row is None:
-                    sys.exit("%s printed no row of %d cells (the box has "
-                             "4096 * 4^k cells)" % (" ".join(cmd), a.cells))
-                old = best.get((label, n), row)
-                best[(label, n)] = [min(x, y) for x, y in zip(old, row)]
+        order = builds if k % 2 == 0 else builds[::-1]
+        jobs = [(label, binary, n) for label, binary in order for n in (1, 2)]
+        if a.ceiling:
+            jobs.append((builds[0][0], builds[0][1], 0))
+        for label, binary, n in jobs:
+            cmd = ((["mpirun", "-np", "2"] if n != 1 else []) +
+                   [binary, "--max", str(side), "--ipopt-max", "0",
+                    "--cold-max", "0"] +
+                   (["--independent", "1"] if n == 0 else []))
+            r = subprocess.run(cmd, env=env, capture_output=True, text=True)
+            row = parse(r.stdout, a.cells)
+            if r.returncode != 0:
+                sys.exit("%s failed:\n%s" % (" ".join(cmd), r.stderr))
+            if row is None:
+                sys.exit("%s printed no row of %d cells (the box has "
+                         "4096 * 4^k cells)" % (" ".join(cmd), a.cells))
+            old = best.get((label, n), row)
+            best[(label, n)] = [min(x, y) for x, y in zip(old, row)]
+            steps.setdefault((label, n), []).append(row[0] + row[4])
     print("# %d cells: least of %d alternating rounds per build and rank count"
           % (a.cells, a.rounds))
     print("| build | ranks | " + " | ".join(COLUMNS) + " | step |")
@@ -70,7 +88,24 @@ def main():
     for label, _ in builds:
         one, two = best[(label, 1)], best[(label, 2)]
         s = (one[0] + one[4]) / (two[0] + two[4])
-        print("%s: speed-up %.2f, efficiency %.0f%%" % (label, s, 50 * s))
+        ratios = sorted(x / y for x, y in zip(steps[(label, 1)],
+                                              steps[(label, 2)]))
+        median = statistics.median(ratios)
+        print("%s: speed-up %.2f, efficiency %.0f%%; per round: median %.2f "
+              "(%.0f%%), %.2f to %.2f" % (label, s, 50 * s, median,
+                                          50 * median, ratios[0], ratios[-1]))
+    if a.ceiling:
+        label = builds[0][0]
+        ratios = sorted(x / y for x, y in zip(steps[(label, 1)],
+                                              steps[(label, 0)]))
+        one, copies = best[(label, 1)], best[(label, 0)]
+        print("%s as two independent serial copies: step %.3g, %.2f of the "
+              "speed of one alone (a 2-rank speed-up of at most %.2f); per "
+              "round: median %.2f, %.2f to %.2f"
+              % (label, copies[0] + copies[4],
+                 (one[0] + one[4]) / (copies[0] + copies[4]),
+                 2 * (one[0] + one[4]) / (copies[0] + copies[4]),
+                 statistics.median(ratios), ratios[0], ratios[-1]))
 
 
 if __name__ == "__main__":
