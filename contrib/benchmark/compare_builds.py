@@ -7,8 +7,8 @@ prints the least time of every column per build and rank count, with the
 time (possibly from different runs, as in speedup.py), and the median and
 range of the speed-ups of the rounds (each a 1-rank and a 2-rank run seconds
 apart, in one phase of the machine). With --ceiling, every
-round also runs the first build as two independent serial copies side by
-side (sable-benchmark --independent 1), and the least step of those copies
+round also runs the first build named as two independent serial copies side
+by side (sable-benchmark --independent 1), and the least step of those copies
 against the least one-rank step tells how much of one process's speed this
 machine gives each of two at the time: the ceiling of a 2-rank speed-up.
 
@@ -54,12 +54,15 @@ def main():
     # The step of every run, in order: a 1-rank and a 2-rank run of a round
     # are seconds apart, so their ratio sees one phase of the machine.
     steps = {}
-    # Ranks 0 stands for the first build's two independent copies.
+    # Rank count 0 stands for the first build's two independent copies.
     for k in range(a.rounds):
         order = builds if k % 2 == 0 else builds[::-1]
-        jobs = [(label, binary, n) for label, binary in order for n in (1, 2)]
-        if a.ceiling:
-            jobs.append((builds[0][0], builds[0][1], 0))
+        jobs = []
+        for label, binary in order:
+            jobs += [(label, binary, n) for n in (1, 2)]
+            # (Right after the same build's 1-rank run, in the same phase.)
+            if a.ceiling and label == builds[0][0]:
+                jobs.append((label, binary, 0))
         for label, binary, n in jobs:
             cmd = ((["mpirun", "-np", "2"] if n != 1 else []) +
                    [binary, "--max", str(side), "--ipopt-max", "0",

@@ -128,8 +128,13 @@ namespace Sable
               if (l + 1 < levels.size())
                 levels[l + 1].prolongation.vmult(q[l], q[l + 1]);
               QPResult coarse;
-              solve_level(
-                levels[l], qp.p_ref, l + 1 == levels.size(), -1, q[l], coarse);
+              solve_level(levels[l],
+                          qp.p_ref,
+                          l + 1 == levels.size() ? FirstSet::packed_cells :
+                                                   FirstSet::newton,
+                          -1,
+                          q[l],
+                          coarse);
               result.linear_iterations += coarse.linear_iterations;
               failed = !coarse.note.empty();
             }
@@ -140,10 +145,21 @@ namespace Sable
             p = 0;
           else
             levels[0].prolongation.vmult(p, q[0]);
-          solve_level(fine, qp.p_ref, p.linfty_norm() == 0, target, p, result);
+          solve_level(fine,
+                      qp.p_ref,
+                      p.linfty_norm() == 0 ? FirstSet::packed_cells :
+                                             FirstSet::newton,
+                      target,
+                      p,
+                      result);
         }
       else
-        solve_level(fine, qp.p_ref, cold, target, p, result);
+        solve_level(fine,
+                    qp.p_ref,
+                    cold ? FirstSet::packed_cells : FirstSet::last_set,
+                    target,
+                    p,
+                    result);
 
       // A converged loop has just measured the residual of this p.
       if (!result.converged)
@@ -258,16 +274,27 @@ namespace Sable
       return complementarity_residual(p, lambda, level.volume_scale, p_ref);
     }
 
+    /** What the first set guess of solve_level() joins to the Newton one. */
+    enum class FirstSet
+    {
+      /** The (nearly) packed cells: a cold start. */
+      packed_cells,
+      /** Nothing: a start prolonged from a coarser level. */
+      newton,
+      /** The cells where the start p > 0: the last step's set. */
+      last_set
+    };
+
     /**
-     * The outer loop on one level from the start @p p. @p packed: the first
-     * set is the (nearly) packed cells, as on a cold start. @p stop: the
-     * residual at which to stop once the set is unchanged (negative: stop
-     * as soon as it is unchanged, for a coarse level's start).
+     * The outer loop on one level from the start @p p, with the first set
+     * @p first. @p stop: the residual at which to stop once the set is
+     * unchanged (negative: stop as soon as it is unchanged, for a coarse
+     * level's start).
      */
     void
     solve_level(const Level                   &level,
                 const double                   p_ref,
-                const bool                     packed,
+                const FirstSet                 first,
                 const double                   stop,
                 TrilinosWrappers::MPI::Vector &p,
                 QPResult                      &result)
@@ -278,8 +305,9 @@ namespace Sable
       AssertThrow(p.trilinos_partitioner().SameAs(
                     level.rhs.trilinos_partitioner()),
                   ExcMessage("active set: p_s is not on the QP's rows"));
-      // (Written through the local storage only, so none of them needs a
-      // compress(): that is a collective exchange each time.)
+      // (free and rhs are written through the local storage only, and lambda
+      // by whole-vector operations, so none needs a compress(): that is a
+      // collective exchange each time.)
       TrilinosWrappers::MPI::Vector lambda(level.rhs), rhs(level.rhs),
         free(level.rhs);
       // The finest level keeps its system between steps: while its rows stay
@@ -330,7 +358,9 @@ namespace Sable
                 const bool in =
                   pp[k] - lp[k] / dp[k] > 0 ||
                   (outer == 1 &&
-                   (packed ? bp[k] > -packed_guess * vp[k] : pp[k] > 0));
+                   (first == FirstSet::packed_cells ?
+                      bp[k] > -packed_guess * vp[k] :
+                      first == FirstSet::last_set && pp[k] > 0));
                 counts[0] += in != (fp[k] > 0.5);
                 fp[k] = in ? 1. : 0.;
                 counts[1] += in;
@@ -386,10 +416,9 @@ namespace Sable
             for (unsigned int k = 0; k < n_local; ++k)
               rp[k] = fp[k] > 0.5 ? scale * bp[k] : 0.;
           }
-          // (New vectors only when the system has new rows.)
-          if (x.size() != static_cast<unsigned int>(system.size()) ||
-              !x.trilinos_partitioner().SameAs(
-                system.matrix().trilinos_matrix().RowMap()))
+          // (New vectors only when the number of rows changes: the balanced
+          // layout depends on nothing else.)
+          if (x.size() != static_cast<unsigned int>(system.size()))
             {
               x = system.vector();
               b = system.vector();

@@ -165,6 +165,11 @@ namespace Sable
   {
     // (Through the local storage: a global-index lookup per entry costs
     // more than the arithmetic, and this runs once per active-set solve.)
+    Assert(lambda.trilinos_partitioner().SameAs(p.trilinos_partitioner()) &&
+             volume_scale.trilinos_partitioner().SameAs(
+               p.trilinos_partitioner()),
+           ExcMessage("complementarity_residual: the vectors are not laid "
+                      "out alike"));
     const double *const pp = p.begin(), *const lp = lambda.begin(),
                         *const vp = volume_scale.begin();
     double r = 0;
