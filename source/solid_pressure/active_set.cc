@@ -299,8 +299,8 @@ namespace Sable
                 TrilinosWrappers::MPI::Vector &p,
                 QPResult                      &result)
     {
-      const unsigned int            n_local = level.rhs.locally_owned_size();
-      const MPI_Comm                comm    = level.rhs.get_mpi_communicator();
+      const unsigned int n_local = level.rhs.locally_owned_size();
+      const MPI_Comm     comm    = level.rhs.get_mpi_communicator();
       // The loops below read p and the level's vectors by local position.
       AssertThrow(p.trilinos_partitioner().SameAs(
                     level.rhs.trilinos_partitioner()),
@@ -338,8 +338,8 @@ namespace Sable
           // system of a hierarchy kept has a layer of cells around its set
           // (with their diagonal only), so that a set that grows by a cell
           // still fits it.
-          const bool  kept = c && c->amg;
-          double      largest = 0;
+          const bool kept    = c && c->amg;
+          double     largest = 0;
           // changes, n_free, differ (from the kept set), outside (its rows)
           std::array<unsigned int, 4> counts{};
           // (Through the local storage: these loops run over every cell in
@@ -352,15 +352,14 @@ namespace Sable
                                 *const vp = level.volume_scale.begin(),
                                 *const sp = kept ? c->set.begin() : nullptr,
                                 *const mp = kept ? c->mask.begin() : nullptr;
-            double *const fp = free.begin();
+            double *const              fp = free.begin();
             for (unsigned int k = 0; k < n_local; ++k)
               {
                 const bool in =
                   pp[k] - lp[k] / dp[k] > 0 ||
-                  (outer == 1 &&
-                   (first == FirstSet::packed_cells ?
-                      bp[k] > -packed_guess * vp[k] :
-                      first == FirstSet::last_set && pp[k] > 0));
+                  (outer == 1 && (first == FirstSet::packed_cells ?
+                                    bp[k] > -packed_guess * vp[k] :
+                                    first == FirstSet::last_set && pp[k] > 0));
                 counts[0] += in != (fp[k] > 0.5);
                 fp[k] = in ? 1. : 0.;
                 counts[1] += in;
@@ -396,9 +395,8 @@ namespace Sable
               continue;
             }
 
-          const bool reuse =
-            kept && counts[3] == 0 &&
-            counts[2] <= reuse_fraction * level.rhs.size();
+          const bool reuse = kept && counts[3] == 0 &&
+                             counts[2] <= reuse_fraction * level.rhs.size();
           const TrilinosWrappers::MPI::Vector rows =
             reuse ? c->mask : (c ? neighbourhood(*level.matrix, free) : free);
           system.reinit(*level.matrix, rows, free);
@@ -411,8 +409,9 @@ namespace Sable
           const double scale = largest > 0 ? 1. / largest : 1.;
           system.matrix() *= scale;
           {
-            const double *const fp = free.begin(), *const bp = level.rhs.begin();
-            double *const       rp = rhs.begin();
+            const double *const fp = free.begin(), *const bp =
+                                                     level.rhs.begin();
+            double *const rp = rhs.begin();
             for (unsigned int k = 0; k < n_local; ++k)
               rp[k] = fp[k] > 0.5 ? scale * bp[k] : 0.;
           }

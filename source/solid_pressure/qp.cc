@@ -172,7 +172,7 @@ namespace Sable
                       "out alike"));
     const double *const pp = p.begin(), *const lp = lambda.begin(),
                         *const vp = volume_scale.begin();
-    double r = 0;
+    double                     r  = 0;
     for (unsigned int k = 0; k < p.locally_owned_size(); ++k)
       r = std::max(r, std::abs(std::min(pp[k] / p_ref, lp[k] / vp[k])));
     return Utilities::MPI::max(r, p.get_mpi_communicator());

@@ -141,7 +141,7 @@ namespace Sable
     /** The kept rows in the order of the ranks that own their cells. */
     std::unique_ptr<Epetra_Map> natural_map;
     /** The same numbering, an equal share on each rank. */
-    std::unique_ptr<Epetra_Map>    balanced_map;
+    std::unique_ptr<Epetra_Map> balanced_map;
     /** From the natural to the balanced rows (and back, in reverse). */
     std::unique_ptr<Epetra_Import> from_natural;
     /** Local row of @p a of each locally kept row. */
