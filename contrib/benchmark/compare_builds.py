@@ -34,6 +34,13 @@ def parse(text, cells):
     return None if row is None else list(row[:4]) + [row[5]]
 
 
+def spread(numerators, denominators):
+    """Median, least and largest of the ratios of two lists of run times,
+    taken pairwise (the runs of one round)."""
+    r = sorted(x / y for x, y in zip(numerators, denominators))
+    return statistics.median(r), r[0], r[-1]
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -91,16 +98,12 @@ def main():
     for label, _ in builds:
         one, two = best[(label, 1)], best[(label, 2)]
         s = (one[0] + one[4]) / (two[0] + two[4])
-        ratios = sorted(x / y for x, y in zip(steps[(label, 1)],
-                                              steps[(label, 2)]))
-        median = statistics.median(ratios)
+        median, least, largest = spread(steps[(label, 1)], steps[(label, 2)])
         print("%s: speed-up %.2f, efficiency %.0f%%; per round: median %.2f "
               "(%.0f%%), %.2f to %.2f" % (label, s, 50 * s, median,
-                                          50 * median, ratios[0], ratios[-1]))
+                                          50 * median, least, largest))
     if a.ceiling:
         label = builds[0][0]
-        ratios = sorted(x / y for x, y in zip(steps[(label, 1)],
-                                              steps[(label, 0)]))
         one, copies = best[(label, 1)], best[(label, 0)]
         print("%s as two independent serial copies: step %.3g, %.2f of the "
               "speed of one alone (a 2-rank speed-up of at most %.2f); per "
@@ -108,7 +111,7 @@ def main():
               % (label, copies[0] + copies[4],
                  (one[0] + one[4]) / (copies[0] + copies[4]),
                  2 * (one[0] + one[4]) / (copies[0] + copies[4]),
-                 statistics.median(ratios), ratios[0], ratios[-1]))
+                 *spread(steps[(label, 1)], steps[(label, 0)])))
 
 
 if __name__ == "__main__":
