@@ -14,6 +14,14 @@ namespace Sable
 {
   using namespace dealii;
 
+  void
+  copy_for_preconditioner(const TrilinosWrappers::SparseMatrix &matrix,
+                          TrilinosWrappers::SparseMatrix       &copy)
+  {
+    copy.clear();
+    copy.copy_from(matrix);
+  }
+
   TrilinosWrappers::MPI::Vector
   neighbourhood(const TrilinosWrappers::SparseMatrix &a,
                 const TrilinosWrappers::MPI::Vector  &set)

@@ -300,14 +300,11 @@ namespace Sable
   FrictionSolver<dim>::build_amg(
     const std::vector<TrilinosWrappers::MPI::Vector> *centroid)
   {
+    // The old hierarchy refers to the old copy: it goes first. (A hang of
+    // ML's set-up on 2 ranks in tests/checkpoint/collapse_restart.prm, at
+    // step 97, is why the copy is always fresh.)
     amg.reset();
-    // A new copy, not copy_from into the old matrix: deal.II decides on each
-    // rank alone whether the old pattern still fits, and ranks that decide
-    // differently hand ML inconsistent maps. ML's set-up then waited forever
-    // (tests/checkpoint/collapse_restart.prm on 2 ranks, at step 97, once the
-    // floor carried the whole weight of unloaded cells).
-    amg_matrix.clear();
-    amg_matrix.copy_from(system.matrix());
+    copy_for_preconditioner(system.matrix(), amg_matrix);
     amg = std::make_unique<TrilinosWrappers::PreconditionAMG>();
     TrilinosWrappers::PreconditionAMG::AdditionalData data;
     data.elliptic = true;

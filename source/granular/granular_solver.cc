@@ -66,7 +66,6 @@ namespace Sable
         // whose offsets come from the faces).
         Tensor<2, dim> M;
         Tensor<1, dim> r;
-        double         lo = phi[c], hi = phi[c];
         const auto     begin = geometry.cell_face_start[c];
         const auto     end   = geometry.cell_face_start[c + 1];
         for (unsigned int k = begin; k < end; ++k)
@@ -76,9 +75,8 @@ namespace Sable
             const Tensor<1, dim> e     = (f.a == c ? 1. : -1.) * f.direction;
             M += outer_product(e, e);
             r += (phi[other] - phi[c]) / f.distance * e;
-            lo = std::min(lo, phi[other]);
-            hi = std::max(hi, phi[other]);
           }
+        const auto [lo, hi] = neighbour_range(geometry, c, phi);
         const double tr = trace(M);
         if (tr <= 0 || hi - lo <= 0)
           continue;
@@ -104,6 +102,47 @@ namespace Sable
         phi_gradient[c] = alpha * g;
       }
     exchange.update(phi_gradient);
+  }
+
+  template <int dim>
+  std::pair<double, double>
+  GranularSolver<dim>::neighbour_range(
+    const FiniteVolumeGeometry<dim> &geometry,
+    const unsigned int               c,
+    const std::vector<double>       &phi) const
+  {
+    double lo = phi[c], hi = phi[c];
+    for (unsigned int k = geometry.cell_face_start[c];
+         k < geometry.cell_face_start[c + 1];
+         ++k)
+      {
+        const auto &f = geometry.interior_faces[geometry.cell_faces[k]];
+        const double other = phi[f.a == c ? f.b : f.a];
+        lo                 = std::min(lo, other);
+        hi                 = std::max(hi, other);
+      }
+    return {lo, hi};
+  }
+
+  template <int dim>
+  double
+  GranularSolver<dim>::net_predicted_outflow(
+    const FiniteVolumeGeometry<dim> &geometry,
+    const unsigned int               c) const
+  {
+    double out = 0;
+    for (unsigned int k = geometry.cell_face_start[c];
+         k < geometry.cell_face_start[c + 1];
+         ++k)
+      {
+        const unsigned int i = geometry.cell_faces[k];
+        out += (geometry.interior_faces[i].a == c ? 1. : -1.) * flux_pred[i];
+      }
+    for (unsigned int k = geometry.cell_bface_start[c];
+         k < geometry.cell_bface_start[c + 1];
+         ++k)
+      out += bflux_pred[geometry.cell_bfaces[k]];
+    return out;
   }
 
   template <int dim>
@@ -165,31 +204,24 @@ namespace Sable
       {
         if (!cells[c].owned)
           continue;
-        double out = 0, in_anti = 0, out_anti = 0;
-        double lo = phi[c], hi = phi[c];
+        double in_anti = 0, out_anti = 0;
         for (unsigned int k = geometry.cell_face_start[c];
              k < geometry.cell_face_start[c + 1];
              ++k)
           {
-            const unsigned int i    = geometry.cell_faces[k];
-            const auto        &f    = geometry.interior_faces[i];
-            const double       sign = (f.a == c ? 1. : -1.);
-            out += sign * flux_pred[i];
+            const unsigned int i = geometry.cell_faces[k];
             // Antidiffusive flux into c.
-            const double gain = -sign * anti[i];
+            const double gain =
+              (geometry.interior_faces[i].a == c ? -1. : 1.) * anti[i];
             (gain > 0 ? in_anti : out_anti) += std::abs(gain);
-            const unsigned int other = (f.a == c ? f.b : f.a);
-            lo                       = std::min(lo, phi[other]);
-            hi                       = std::max(hi, phi[other]);
           }
-        for (unsigned int k = geometry.cell_bface_start[c];
-             k < geometry.cell_bface_start[c + 1];
-             ++k)
-          out += bflux_pred[geometry.cell_bfaces[k]];
-        const double V       = cells[c].volume;
-        const double phi_low = phi[c] - dt * out / V;
-        lo                   = std::max(0., std::min(lo, phi_low));
-        hi                   = std::max(hi, phi_low);
+        // (flux_pred holds the upwind fluxes still.)
+        const double V = cells[c].volume;
+        const double phi_low =
+          phi[c] - dt * net_predicted_outflow(geometry, c) / V;
+        auto [lo, hi] = neighbour_range(geometry, c, phi);
+        lo            = std::max(0., std::min(lo, phi_low));
+        hi            = std::max(hi, phi_low);
         if (in_anti > 0)
           r_in[c] = std::min(1., (hi - phi_low) * V / (dt * in_anti));
         if (out_anti > 0)
@@ -470,20 +502,8 @@ namespace Sable
             system.rhs[c]           = V * (state.phi[c] - run.phi_max);
             continue;
           }
-        double out = 0;
-        for (unsigned int k = geometry.cell_face_start[c];
-             k < geometry.cell_face_start[c + 1];
-             ++k)
-          {
-            const unsigned int i = geometry.cell_faces[k];
-            out +=
-              (geometry.interior_faces[i].a == c ? 1. : -1.) * flux_pred[i];
-          }
-        for (unsigned int k = geometry.cell_bface_start[c];
-             k < geometry.cell_bface_start[c + 1];
-             ++k)
-          out += bflux_pred[geometry.cell_bfaces[k]];
-        system.predicted_phi[c] = state.phi[c] - dt * out / V;
+        system.predicted_phi[c] =
+          state.phi[c] - dt * net_predicted_outflow(geometry, c) / V;
         system.rhs[c]           = V * (system.predicted_phi[c] - run.phi_max);
       }
   }

@@ -4,6 +4,7 @@
 #include <deal.II/lac/solver_control.h>
 #include <deal.II/lac/trilinos_precondition.h>
 
+#include <sable/core/linear_algebra.h>
 #include <sable/solid_pressure/solver.h>
 
 #include <array>
@@ -437,15 +438,9 @@ namespace Sable
                   if (c)
                     {
                       // The old hierarchy refers to the old matrix: it goes
-                      // first. A new copy, not copy_from into the old one:
-                      // deal.II decides on each rank alone whether the
-                      // pattern still fits, and ranks that decide
-                      // differently hand ML inconsistent maps (ML's set-up
-                      // then waited forever on 2 ranks, once the friction
-                      // solve met such a step).
+                      // first.
                       c->amg.reset();
-                      c->matrix.clear();
-                      c->matrix.copy_from(system.matrix());
+                      copy_for_preconditioner(system.matrix(), c->matrix);
                       c->amg =
                         std::make_unique<TrilinosWrappers::PreconditionAMG>();
                       c->amg->initialize(c->matrix, data);

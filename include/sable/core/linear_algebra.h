@@ -23,6 +23,18 @@ namespace Sable
                 const dealii::TrilinosWrappers::MPI::Vector  &set);
 
   /**
+   * Make @p copy a fresh copy of @p matrix, for a preconditioner built on
+   * it. Always a new pattern, never an update in place: deal.II's
+   * copy_from() decides on each rank alone whether the old pattern still
+   * fits, ranks that decide differently hand ML inconsistent maps, and
+   * ML's set-up then waits forever (seen on 2 ranks in the friction solve
+   * and possible in the active set's kept hierarchy). Collective.
+   */
+  void
+  copy_for_preconditioner(const dealii::TrilinosWrappers::SparseMatrix &matrix,
+                          dealii::TrilinosWrappers::SparseMatrix       &copy);
+
+  /**
    * A symmetric matrix restricted to a set of its rows (and the same
    * columns), renumbered 0..n-1 and spread evenly over the ranks: the
    * system of an active-set step of the solid-pressure QP, whose rows are

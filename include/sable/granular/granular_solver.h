@@ -11,6 +11,7 @@
 #include <sable/mesh/geometry.h>
 #include <sable/mesh/ghost_exchange.h>
 
+#include <utility>
 #include <vector>
 
 namespace Sable
@@ -227,6 +228,23 @@ namespace Sable
     compute_phi_gradients(const FiniteVolumeGeometry<dim> &geometry,
                           GhostExchange<dim>              &exchange,
                           const std::vector<double>       &phi);
+
+    /**
+     * The smallest and largest phi_s among cell @p c and its face
+     * neighbours: the range a limited value must stay in.
+     */
+    std::pair<double, double>
+    neighbour_range(const FiniteVolumeGeometry<dim> &geometry,
+                    const unsigned int               c,
+                    const std::vector<double>       &phi) const;
+
+    /**
+     * The predictor's net outflow of grains from cell @p c, in m^3/s: the
+     * interior fluxes flux_pred and the boundary fluxes bflux_pred.
+     */
+    double
+    net_predicted_outflow(const FiniteVolumeGeometry<dim> &geometry,
+                          const unsigned int               c) const;
 
     /** The value of phi_s of cell @p c on face @p f (a or b side). */
     double
