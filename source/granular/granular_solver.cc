@@ -600,11 +600,18 @@ namespace Sable
                        std::min(state.phi[f.a], state.phi[f.b]) / state.phi[c]);
             if (w <= 0)
               continue;
-            // The face moves at `final` after the correction. Material that
-            // runs into the face faster than that is stopped there
-            // (inelastic contact: a thin layer landing on a bed, grains
-            // falling onto slower ones); material that moves away only feels
-            // the pressure impulse. At rest both give the same impulse.
+            // The face moves at `final` after the correction. Where the
+            // solid pressure acts on either side, material that runs into
+            // the face faster than that is stopped there (inelastic contact:
+            // a thin layer landing on a bed); material that moves away only
+            // feels the pressure impulse. At rest both give the same
+            // impulse. Without pressure on either side there is no contact:
+            // grains falling onto slower unloaded ones keep falling into
+            // them, and the QP stops them once phi_s reaches phi_max.
+            // (Stopped there as well, a layer below phi_max was held off
+            // the one beneath it, compacted only by the g dt of each step,
+            // and a collapse at a = 2 ran out 2.54, 3.04, 3.10, 3.23 L_i at
+            // dt = 1e-3, 5e-4, 2.5e-4, 1.25e-4 s; now 2.22, 2.28, 2.22, 2.16.)
             double own =
               f.normal * state.velocity[c] + dt * (gravity * f.direction);
             if (forcing)
@@ -616,6 +623,7 @@ namespace Sable
               u_pred[i] + du[i] +
               surface[i] * (u_material[i] - u_pred[i] - du[i]);
             const bool approaching =
+              (p[f.a] > 0 || p[f.b] > 0) &&
               (c == f.a ? own > final_velocity : own < final_velocity);
             const double impulse = approaching ? final_velocity - own : du[i];
             M += w * outer_product(f.direction, f.direction);
