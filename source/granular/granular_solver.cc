@@ -560,6 +560,7 @@ namespace Sable
     // New velocities before transport: gravity plus the least-squares
     // reconstruction of the face impulses. It is exact for a uniform
     // acceleration, so the impulses that balance gravity cancel it exactly.
+    const double                g_norm = gravity.norm();
     std::vector<Tensor<1, dim>> v_new(cells.size());
     for (unsigned int c = 0; c < cells.size(); ++c)
       {
@@ -622,10 +623,22 @@ namespace Sable
             const double final_velocity =
               u_pred[i] + du[i] +
               surface[i] * (u_material[i] - u_pred[i] - du[i]);
-            const bool approaching =
-              (p[f.a] > 0 || p[f.b] > 0) &&
-              (c == f.a ? own > final_velocity : own < final_velocity);
-            const double impulse = approaching ? final_velocity - own : du[i];
+            const double gap =
+              (c == f.a ? own - final_velocity : final_velocity - own);
+            double impulse = du[i];
+            if (gap > 0)
+              {
+                // Without contact the approach keeps at most the speed of a
+                // fall through the cell, sqrt(2 |g| h): a trace above a
+                // slower, heavier cell, which the mass-weighted face velocity
+                // does not let through, would otherwise gain g dt each step
+                // in place (and set the CFL step).
+                const double keep =
+                  (p[f.a] > 0 || p[f.b] > 0) ?
+                    0. :
+                    std::min(gap, std::sqrt(2. * g_norm * cells[c].h));
+                impulse = (final_velocity - own) * (1. - keep / gap);
+              }
             M += w * outer_product(f.direction, f.direction);
             r += w * impulse * f.direction;
             if (forcing)
