@@ -368,7 +368,9 @@ def collapse(args):
         "diameter deep, H_f its highest point. At a = 2, between the branches, "
         "the reference is the midpoint of 1.2 a and 1.9 a^(2/3). The H_f law is "
         "a for a <= 1 and a^0.4 above, as usually quoted (the prefactors depend "
-        "on the material).")
+        "on the material). The time step is the prm's (at most 1e-3 s); the "
+        "results are not converged in dt at a >= 4 (doc/theory.md, Time-step "
+        "dependence of the dry cases).")
     return rep.write() and ok
 
 
@@ -560,7 +562,10 @@ def drum(args):
     rep.notes.append("Half-filled drum R = 0.1 m, rough rotating wall, mu(I) "
                      "(mu_s 0.38). The angle is the mean of the fitted surface "
                      "line over the last second; flatness is the rms distance of "
-                     "the surface cells from it over the window radius.")
+                     "the surface cells from it over the window radius. The time "
+                     "step is the prm's (at most 2e-3 s); at the smallest Fr the "
+                     "angle depends on it (doc/theory.md, Time-step dependence of "
+                     "the dry cases).")
     return rep.write() and ok
 
 

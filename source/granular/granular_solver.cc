@@ -610,9 +610,9 @@ namespace Sable
             // grains falling onto slower unloaded ones keep falling into
             // them, and the QP stops them once phi_s reaches phi_max.
             // (Stopped there as well, a layer below phi_max was held off
-            // the one beneath it, compacted only by the g dt of each step,
-            // and a collapse at a = 2 ran out 2.54, 3.04, 3.10, 3.23 L_i at
-            // dt = 1e-3, 5e-4, 2.5e-4, 1.25e-4 s; now 2.22, 2.28, 2.22, 2.16.)
+            // the one beneath it and compacted only by the g dt of each
+            // step: dense flows lost their load, and their friction, as dt
+            // shrank. doc/theory.md, Time-step dependence.)
             double own =
               f.normal * state.velocity[c] + dt * (gravity * f.direction);
             if (forcing)
