@@ -215,7 +215,7 @@ namespace Sable
               (geometry.interior_faces[i].a == c ? -1. : 1.) * anti[i];
             (gain > 0 ? in_anti : out_anti) += std::abs(gain);
           }
-        // (flux_pred holds the upwind fluxes still.)
+        // (flux_pred holds the upwind, positivity-scaled fluxes still.)
         const double V = cells[c].volume;
         const double phi_low =
           phi[c] - dt * net_predicted_outflow(geometry, c) / V;
@@ -606,7 +606,7 @@ namespace Sable
             // the face faster than that is stopped there (inelastic contact:
             // a thin layer landing on a bed); material that moves away only
             // feels the pressure impulse. At rest both give the same
-            // impulse. Without pressure on either side there is no contact:
+            // impulse. Without load on either side there is no contact:
             // grains falling onto slower unloaded ones keep falling into
             // them, and the QP stops them once phi_s reaches phi_max.
             // (Stopped there as well, a layer below phi_max was held off
@@ -629,14 +629,22 @@ namespace Sable
             if (gap > 0)
               {
                 // Without contact the approach keeps at most the speed of a
-                // fall through the cell, sqrt(2 |g| h): a trace above a
-                // slower, heavier cell, which the mass-weighted face velocity
-                // does not let through, would otherwise gain g dt each step
-                // in place (and set the CFL step).
+                // fall through the cell, sqrt(2 |g| h), on faces of every
+                // direction: a trace above a slower, heavier cell, which the
+                // mass-weighted face velocity does not let through, would
+                // otherwise gain g dt each step in place (and set the CFL
+                // step). Contact is a load above round-off (the same test
+                // as the predictor's, so that an interior-point solver's
+                // small positive p is none); without gravity the cap is 0
+                // and every approach is stopped, as before.
+                const bool contact =
+                  p[f.a] > load_fraction * rho * run.phi_max * g_norm *
+                             cells[f.a].h ||
+                  p[f.b] > load_fraction * rho * run.phi_max * g_norm *
+                             cells[f.b].h;
                 const double keep =
-                  (p[f.a] > 0 || p[f.b] > 0) ?
-                    0. :
-                    std::min(gap, std::sqrt(2. * g_norm * cells[c].h));
+                  contact ? 0. :
+                            std::min(gap, std::sqrt(2. * g_norm * cells[c].h));
                 impulse = (final_velocity - own) * (1. - keep / gap);
               }
             M += w * outer_product(f.direction, f.direction);

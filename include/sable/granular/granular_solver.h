@@ -230,8 +230,8 @@ namespace Sable
                           const std::vector<double>       &phi);
 
     /**
-     * The smallest and largest phi_s among cell @p c and its face
-     * neighbours: the range a limited value must stay in.
+     * The smallest and largest phi_s among cell @p c and its neighbours
+     * across interior faces: the range a limited value must stay in.
      */
     std::pair<double, double>
     neighbour_range(const FiniteVolumeGeometry<dim> &geometry,
@@ -240,7 +240,8 @@ namespace Sable
 
     /**
      * The predictor's net outflow of grains from cell @p c, in m^3/s: the
-     * interior fluxes flux_pred and the boundary fluxes bflux_pred.
+     * interior fluxes flux_pred and the boundary fluxes bflux_pred, as they
+     * stand (upwind before the flux correction, limited after it).
      */
     double
     net_predicted_outflow(const FiniteVolumeGeometry<dim> &geometry,
