@@ -105,6 +105,14 @@ namespace Sable
   }
 
   template <int dim>
+  bool
+  GranularSolver<dim>::bears_load(const double p, const double h) const
+  {
+    return p > load_fraction * run.grain_density * run.phi_max *
+                 gravity.norm() * h;
+  }
+
+  template <int dim>
   std::pair<double, double>
   GranularSolver<dim>::neighbour_range(
     const FiniteVolumeGeometry<dim> &geometry,
@@ -360,11 +368,8 @@ namespace Sable
         distance[i]      = f.distance;
         const auto  &ca  = cells[f.a];
         const auto  &cb  = cells[f.b];
-        const double g_n = gravity.norm();
-        const bool   la =
-          state.pressure[f.a] > load_fraction * rho * run.phi_max * g_n * ca.h;
-        const bool lb =
-          state.pressure[f.b] > load_fraction * rho * run.phi_max * g_n * cb.h;
+        const bool   la  = bears_load(state.pressure[f.a], ca.h);
+        const bool   lb  = bears_load(state.pressure[f.b], cb.h);
         if (la != lb)
           {
             const double d_loaded =
@@ -637,11 +642,8 @@ namespace Sable
                 // as the predictor's, so that an interior-point solver's
                 // small positive p is none); without gravity the cap is 0
                 // and every approach is stopped, as before.
-                const bool contact =
-                  p[f.a] > load_fraction * rho * run.phi_max * g_norm *
-                             cells[f.a].h ||
-                  p[f.b] > load_fraction * rho * run.phi_max * g_norm *
-                             cells[f.b].h;
+                const bool contact = bears_load(p[f.a], cells[f.a].h) ||
+                                     bears_load(p[f.b], cells[f.b].h);
                 const double keep =
                   contact ? 0. :
                             std::min(gap, std::sqrt(2. * g_norm * cells[c].h));

@@ -230,6 +230,14 @@ namespace Sable
                           const std::vector<double>       &phi);
 
     /**
+     * Whether a cell of size @p h with solid pressure @p p bears load: p
+     * above load_fraction of the weight of one packed cell layer (round-off
+     * and an interior-point solver's small positive p do not).
+     */
+    bool
+    bears_load(const double p, const double h) const;
+
+    /**
      * The smallest and largest phi_s among cell @p c and its neighbours
      * across interior faces: the range a limited value must stay in.
      */
