@@ -243,7 +243,10 @@ namespace
           world,
           step == opt.warm_step ? r : 1,
           [&] { state = before_correct; },
-          [&] { granular.correct(geometry, exchange, dt, state); });
+          [&] {
+            granular.correct_velocities(geometry, exchange, dt, state);
+            granular.transport(geometry, exchange, dt, state);
+          });
         first.assemble(system);
         granular.predict(geometry, exchange, state, dt, system);
         qp.assemble(system);

@@ -30,6 +30,38 @@ namespace Sable
       "in space where phi_s is smooth, first order at its extrema; the step "
       "stays forward Euler. A packed bed at rest stays an exact "
       "equilibrium.");
+    prm.declare_entry(
+      "Friction coupling",
+      "after projection",
+      Patterns::Selection("after projection|impulse in predictor"),
+      "How friction and the solid pressure share a step. after projection: "
+      "friction acts on the corrected velocity after the QP, and phi_s is "
+      "transported with the fluxes of the projection, before friction acts. "
+      "Material that only friction holds then still moves by about "
+      "|g| dt^2 in each step: a creep at a speed of order |g| dt "
+      "(doc/theory.md). impulse in predictor: the predictor also carries "
+      "the friction impulse J of the last step (friction's change of the "
+      "corrected velocity, per unit mass), so that the fluxes the QP "
+      "constrains and the transport uses already hold what friction holds; "
+      "friction then acts on the corrected velocity without J, and what it "
+      "changes there is the next J. One QP and one friction solve per step, "
+      "as after projection (more with Maximum coupling passes).");
+    prm.declare_entry(
+      "Maximum coupling passes",
+      "1",
+      Patterns::Integer(1, 1000),
+      "With Friction coupling = impulse in predictor: at most this many "
+      "passes of predictor, QP and friction per step, each starting from "
+      "the J of the pass before, until J changes by less than the Coupling "
+      "tolerance. 1: J lags one step. The statistics carry the passes and "
+      "the change of J in the last one.");
+    prm.declare_entry(
+      "Coupling tolerance",
+      "0.01",
+      Patterns::Double(0),
+      "With Maximum coupling passes > 1: the passes stop when no cell's J "
+      "changes by more than this fraction of |g| dt (of 1 mm/s^2 times dt "
+      "without gravity).");
     prm.leave_subsection();
   }
 
@@ -41,6 +73,11 @@ namespace Sable
     reconstruction = prm.get("Reconstruction") == "limited linear" ?
                        Reconstruction::limited_linear :
                        Reconstruction::constant;
+    coupling       = prm.get("Friction coupling") == "impulse in predictor" ?
+                       FrictionCoupling::impulse_in_predictor :
+                       FrictionCoupling::after_projection;
+    max_coupling_passes = prm.get_integer("Maximum coupling passes");
+    coupling_tolerance  = prm.get_double("Coupling tolerance");
     prm.leave_subsection();
   }
 
@@ -77,7 +114,7 @@ namespace Sable
             r += (phi[other] - phi[c]) / f.distance * e;
           }
         const auto [lo, hi] = neighbour_range(geometry, c, phi);
-        const double tr = trace(M);
+        const double tr     = trace(M);
         if (tr <= 0 || hi - lo <= 0)
           continue;
         // Directions without neighbours (a cell against walls) get no
@@ -108,8 +145,8 @@ namespace Sable
   bool
   GranularSolver<dim>::bears_load(const double p, const double h) const
   {
-    return p > load_fraction * run.grain_density * run.phi_max *
-                 gravity.norm() * h;
+    return p >
+           load_fraction * run.grain_density * run.phi_max * gravity.norm() * h;
   }
 
   template <int dim>
@@ -124,7 +161,7 @@ namespace Sable
          k < geometry.cell_face_start[c + 1];
          ++k)
       {
-        const auto &f = geometry.interior_faces[geometry.cell_faces[k]];
+        const auto  &f     = geometry.interior_faces[geometry.cell_faces[k]];
         const double other = phi[f.a == c ? f.b : f.a];
         lo                 = std::min(lo, other);
         hi                 = std::max(hi, other);
@@ -293,7 +330,8 @@ namespace Sable
                                GhostExchange<dim>              &exchange,
                                const State<dim>                &state,
                                const double                     dt,
-                               PressureSystem<dim>             &system)
+                               PressureSystem<dim>             &system,
+                               const bool                       first_pass)
   {
     const auto  &cells  = geometry.cells;
     const double rho    = run.grain_density;
@@ -316,6 +354,15 @@ namespace Sable
     touched.resize(cells.size());
     for (unsigned int c = 0; c < cells.size(); ++c)
       touched[c] = state.phi[c] > 0;
+    // Which cells bear load is decided by p^n, also in later passes.
+    if (first_pass)
+      load_pressure = state.pressure;
+    // The velocity the step starts from: v^n, plus the guess of this step's
+    // friction impulse when the predictor carries it.
+    v_start = state.velocity;
+    if (carries_friction_impulse())
+      for (unsigned int c = 0; c < cells.size(); ++c)
+        v_start[c] += state.friction_impulse[c];
     compute_phi_gradients(geometry, exchange, state.phi);
 
     for (unsigned int i = 0; i < nfaces; ++i)
@@ -332,7 +379,7 @@ namespace Sable
         // Mass-weighted face velocity plus gravity as the difference of
         // g.x between the centroids.
         const Tensor<1, dim> v =
-          (pa * state.velocity[f.a] + pb * state.velocity[f.b]) / (pa + pb);
+          (pa * v_start[f.a] + pb * v_start[f.b]) / (pa + pb);
         double u = f.normal * v + dt * (gravity * f.direction);
         if (forcing)
           {
@@ -365,11 +412,11 @@ namespace Sable
         // surface inside the unloaded cell, at the height its fill gives
         // above the face, not at its centroid. The loaded cell then carries
         // the weight of the material above it to second order.
-        distance[i]      = f.distance;
-        const auto  &ca  = cells[f.a];
-        const auto  &cb  = cells[f.b];
-        const bool   la  = bears_load(state.pressure[f.a], ca.h);
-        const bool   lb  = bears_load(state.pressure[f.b], cb.h);
+        distance[i]    = f.distance;
+        const auto &ca = cells[f.a];
+        const auto &cb = cells[f.b];
+        const bool  la = bears_load(load_pressure[f.a], ca.h);
+        const bool  lb = bears_load(load_pressure[f.b], cb.h);
         if (la != lb)
           {
             const double d_loaded =
@@ -385,17 +432,15 @@ namespace Sable
         const auto  &f  = geometry.boundary_faces[j];
         const double pa = state.phi[f.a];
         // The cell's own predicted normal velocity, with the implicit drag.
-        double u =
-          f.normal * state.velocity[f.a] + dt * (gravity * f.direction);
+        double u = f.normal * v_start[f.a] + dt * (gravity * f.direction);
         if (forcing)
           {
             const auto  &F  = *forcing;
             const double ks = F.stabilisation_rate[f.a];
             brelax[j]       = 1. / (1. + dt * (F.drag_rate[f.a] + ks));
-            u               = (u +
-                 dt * f.normal *
-                   (F.drag_rate[f.a] * F.fluid_velocity[f.a] +
-                    F.pressure_acceleration[f.a] + ks * state.velocity[f.a])) *
+            u               = (u + dt * f.normal *
+                       (F.drag_rate[f.a] * F.fluid_velocity[f.a] +
+                        F.pressure_acceleration[f.a] + ks * v_start[f.a])) *
                 brelax[j];
           }
         switch (f.kind)
@@ -509,16 +554,17 @@ namespace Sable
           }
         system.predicted_phi[c] =
           state.phi[c] - dt * net_predicted_outflow(geometry, c) / V;
-        system.rhs[c]           = V * (system.predicted_phi[c] - run.phi_max);
+        system.rhs[c] = V * (system.predicted_phi[c] - run.phi_max);
       }
   }
 
   template <int dim>
-  void
-  GranularSolver<dim>::correct(const FiniteVolumeGeometry<dim> &geometry,
-                               GhostExchange<dim>              &exchange,
-                               const double                     dt,
-                               State<dim>                      &state)
+  double
+  GranularSolver<dim>::correct_velocities(
+    const FiniteVolumeGeometry<dim> &geometry,
+    GhostExchange<dim>              &exchange,
+    const double                     dt,
+    State<dim>                      &state)
   {
     const auto  &cells = geometry.cells;
     const double rho   = run.grain_density;
@@ -526,8 +572,8 @@ namespace Sable
     const auto  &p     = state.pressure;
 
     // Corrected fluxes and the final velocity of the material on each face.
-    std::vector<double> flux(flux_pred), du(u_pred.size(), 0.),
-      u_material(u_pred.size(), 0.);
+    flux = flux_pred;
+    std::vector<double> du(u_pred.size(), 0.), u_material(u_pred.size(), 0.);
     for (unsigned int i = 0; i < flux.size(); ++i)
       {
         const auto  &f    = geometry.interior_faces[i];
@@ -546,7 +592,8 @@ namespace Sable
         const double left   = f_pred != 0 ? flux[i] / f_pred : 1.;
         u_material[i]       = std::clamp(left, 0., 1.) * u_pred[i];
       }
-    std::vector<double> bflux(bflux_pred), bdu(bu_pred.size(), 0.);
+    bflux = bflux_pred;
+    std::vector<double> bdu(bu_pred.size(), 0.);
     for (unsigned int j = 0; j < bflux.size(); ++j)
       {
         const auto &f = geometry.boundary_faces[j];
@@ -565,13 +612,13 @@ namespace Sable
     // New velocities before transport: gravity plus the least-squares
     // reconstruction of the face impulses. It is exact for a uniform
     // acceleration, so the impulses that balance gravity cancel it exactly.
-    const double                g_norm = gravity.norm();
-    std::vector<Tensor<1, dim>> v_new(cells.size());
+    const double g_norm = gravity.norm();
+    v_new.assign(cells.size(), Tensor<1, dim>());
     for (unsigned int c = 0; c < cells.size(); ++c)
       {
         if (!cells[c].owned)
           continue;
-        v_new[c] = state.velocity[c];
+        v_new[c] = v_start[c];
         if (state.phi[c] <= 0)
           continue;
         double k_c = 0, ks_c = 0;
@@ -618,13 +665,12 @@ namespace Sable
             // the one beneath it and compacted only by the g dt of each
             // step: dense flows lost their load, and their friction, as dt
             // shrank. doc/theory.md, Time-step dependence.)
-            double own =
-              f.normal * state.velocity[c] + dt * (gravity * f.direction);
+            double own = f.normal * v_start[c] + dt * (gravity * f.direction);
             if (forcing)
-              own = (own + dt * (k_c * (f.normal * forcing->fluid_velocity[c]) +
-                                 fluid_push[i] +
-                                 ks_c * (f.normal * state.velocity[c]))) /
-                    (1. + dt * (k_c + ks_c));
+              own =
+                (own + dt * (k_c * (f.normal * forcing->fluid_velocity[c]) +
+                             fluid_push[i] + ks_c * (f.normal * v_start[c]))) /
+                (1. + dt * (k_c + ks_c));
             const double final_velocity =
               u_pred[i] + du[i] +
               surface[i] * (u_material[i] - u_pred[i] - du[i]);
@@ -686,7 +732,7 @@ namespace Sable
               }
             v_new[c] = (v_new[c] + dt * (gravity + push +
                                          k_c * forcing->fluid_velocity[c] +
-                                         ks_c * state.velocity[c])) /
+                                         ks_c * v_start[c])) /
                        (1. + dt * (k_c + ks_c));
           }
         if (tr > 0)
@@ -709,11 +755,49 @@ namespace Sable
 
     // Friction acts on the corrected velocity, with the new p_s: on a
     // velocity that no longer holds the part the pressure removes, so a
-    // pile at rest gains no downhill speed from gravity.
+    // pile at rest gains no downhill speed from gravity. When the predictor
+    // carried J, friction acts on the corrected velocity without it, and
+    // what it changes there is the next J.
     friction_result = FrictionResult();
-    if (friction && friction->active())
-      friction_result =
-        friction->apply(geometry, exchange, state.phi, p, distance, dt, v_new);
+    if (!friction || !friction->active())
+      return 0;
+    if (!carries_friction_impulse())
+      {
+        friction_result = friction->apply(
+          geometry, exchange, state.phi, p, distance, dt, v_new);
+        return 0;
+      }
+    auto &J = state.friction_impulse;
+    for (unsigned int c = 0; c < cells.size(); ++c)
+      v_new[c] -= J[c];
+    const std::vector<Tensor<1, dim>> v_free = v_new;
+    friction_result =
+      friction->apply(geometry, exchange, state.phi, p, distance, dt, v_new);
+    double change = 0;
+    for (unsigned int c = 0; c < cells.size(); ++c)
+      {
+        if (!cells[c].owned)
+          continue;
+        const Tensor<1, dim> J_new =
+          state.phi[c] > holding_fraction * run.phi_max ? v_new[c] - v_free[c] :
+                                                          Tensor<1, dim>();
+        change = std::max(change, (J_new - J[c]).norm());
+        J[c]   = J_new;
+      }
+    exchange.update(J);
+    const double scale = (g_norm > 0 ? g_norm : 1e-3) * dt;
+    return Utilities::MPI::max(change, geometry.communicator) / scale;
+  }
+
+  template <int dim>
+  void
+  GranularSolver<dim>::transport(const FiniteVolumeGeometry<dim> &geometry,
+                                 GhostExchange<dim>              &exchange,
+                                 const double                     dt,
+                                 State<dim>                      &state)
+  {
+    const auto  &cells = geometry.cells;
+    const double empty = empty_fraction * run.phi_max;
 
     // Transport of phi_s and of the momentum with the corrected fluxes.
     double out_local = 0, in_local = 0;

@@ -71,11 +71,21 @@ namespace Sable
                         "If not negative, stop the run (non-zero exit) when "
                         "the mean speed in the box exceeds this, in m/s: a "
                         "check that a pile stays at rest.");
+      prm.declare_entry("Maximum centroid drift",
+                        "-1",
+                        Patterns::Double(),
+                        "If not negative, stop the run (non-zero exit) when "
+                        "the centroid of the grains in the box moves farther "
+                        "than this from where it was at the Check from time, "
+                        "in m: a check that material held by friction stays "
+                        "put (its velocity after friction can vanish while "
+                        "the transport still moves it).");
       prm.declare_entry("Check from time",
                         "0",
                         Patterns::Double(0.),
-                        "The speed bound applies from this time on, in s "
-                        "(the first steps start from an unloaded state).");
+                        "The speed and drift bounds apply from this time on, "
+                        "in s (the first steps start from an unloaded "
+                        "state).");
       prm.declare_entry("Expected acceleration",
                         "",
                         Patterns::Anything(),
@@ -98,11 +108,22 @@ namespace Sable
     void
     parse_parameters(ParameterHandler &prm) override
     {
-      lower      = parse_point<dim>(prm.get("Lower corner"),
-                               "Postprocess/Region average/Lower corner");
-      upper      = parse_point<dim>(prm.get("Upper corner"),
-                               "Postprocess/Region average/Upper corner");
+      // An empty corner leaves the box open on that side.
+      const auto corner = [&prm](const std::string &entry, const double open) {
+        const std::string text = prm.get(entry);
+        if (Utilities::trim(text).empty())
+          {
+            Point<dim> p;
+            for (unsigned int d = 0; d < dim; ++d)
+              p[d] = open;
+            return p;
+          }
+        return parse_point<dim>(text, "Postprocess/Region average/" + entry);
+      };
+      lower      = corner("Lower corner", -std::numeric_limits<double>::max());
+      upper      = corner("Upper corner", std::numeric_limits<double>::max());
       max_speed  = prm.get_double("Maximum mean speed");
+      max_drift  = prm.get_double("Maximum centroid drift");
       check_from = prm.get_double("Check from time");
       check_acceleration =
         !Utilities::trim(prm.get("Expected acceleration")).empty();
@@ -129,7 +150,7 @@ namespace Sable
     {
       const auto    &cells  = ctx.geometry.cells;
       double         volume = 0, pressure = 0, cell_volume = 0;
-      Tensor<1, dim> momentum;
+      Tensor<1, dim> momentum, moment;
       for (unsigned int c = 0; c < cells.size(); ++c)
         {
           if (!cells[c].owned)
@@ -143,6 +164,7 @@ namespace Sable
           const double m = ctx.state.phi[c] * cells[c].volume;
           volume += m;
           momentum += m * ctx.state.velocity[c];
+          moment += m * Tensor<1, dim>(cells[c].centroid);
           pressure += cells[c].volume * ctx.state.pressure[c];
           cell_volume += cells[c].volume;
         }
@@ -151,17 +173,39 @@ namespace Sable
       cell_volume         = Utilities::MPI::sum(cell_volume, comm);
       pressure            = Utilities::MPI::sum(pressure, comm);
       momentum            = Utilities::MPI::sum(momentum, comm);
+      moment              = Utilities::MPI::sum(moment, comm);
       const Tensor<1, dim> v =
         volume > 0 ? Tensor<1, dim>(momentum / volume) : Tensor<1, dim>();
+      const Tensor<1, dim> centroid =
+        volume > 0 ? Tensor<1, dim>(moment / volume) : Tensor<1, dim>();
       statistics.add("region_volume", volume);
       for (unsigned int d = 0; d < dim; ++d)
         statistics.add(std::string("region_velocity_") + axis_name[d], v[d]);
       statistics.add("region_speed", v.norm());
+      for (unsigned int d = 0; d < dim; ++d)
+        statistics.add(std::string("region_centroid_") + axis_name[d],
+                       centroid[d]);
       statistics.add("region_pressure",
                      cell_volume > 0 ? pressure / cell_volume : 0.);
       last_speed = v.norm();
       if (ctx.state.time >= check_from)
-        largest_speed = std::max(largest_speed, last_speed);
+        {
+          largest_speed = std::max(largest_speed, last_speed);
+          if (!have_reference)
+            {
+              reference      = centroid;
+              have_reference = true;
+            }
+          largest_drift =
+            std::max(largest_drift, (centroid - reference).norm());
+        }
+      AssertThrow(max_drift < 0 || largest_drift <= max_drift,
+                  ExcMessage("Region average: the centroid of the grains "
+                             "moved " +
+                             six_digits(largest_drift) +
+                             " m by t = " + six_digits(ctx.state.time) +
+                             " s, more than Maximum centroid drift = " +
+                             six_digits(max_drift) + " m."));
       AssertThrow(max_speed < 0 || ctx.state.time < check_from ||
                     last_speed <= max_speed,
                   ExcMessage("Region average: the mean speed " +
@@ -207,6 +251,11 @@ namespace Sable
       if (max_speed >= 0)
         out << "region average: mean speed <= " << six_digits(max_speed)
             << " m/s: " << (largest_speed <= max_speed ? "yes" : "no") << '\n';
+      if (max_drift >= 0)
+        out << "region average: centroid drift from t = "
+            << six_digits(check_from) << " s " << six_digits(largest_drift)
+            << " m <= " << six_digits(max_drift)
+            << " m: " << (largest_drift <= max_drift ? "yes" : "no") << '\n';
       if (check_acceleration && have_end)
         out << "region average: acceleration " << six_digits(measured.norm())
             << " m/s^2, expected " << six_digits(expected.norm()) << " within "
@@ -217,13 +266,17 @@ namespace Sable
     void
     serialize(Archive &archive) override
     {
-      archive &last_speed &largest_speed &acceleration_ok &v_start &measured
-        &t_start &have_start &have_end;
+      archive &last_speed &largest_speed &acceleration_ok &v_start &measured &
+        t_start &have_start &have_end &reference &have_reference &largest_drift;
     }
 
   private:
-    Point<dim>     lower, upper;
-    double         last_speed = 0, largest_speed = 0, max_speed = -1;
+    Point<dim> lower, upper;
+    double     last_speed = 0, largest_speed = 0, max_speed = -1;
+    /** The centroid at the Check from time, and the drift from it. */
+    Tensor<1, dim> reference;
+    bool           have_reference = false;
+    double         largest_drift = 0, max_drift = -1;
     double         check_from         = 0;
     bool           check_acceleration = false, acceleration_ok = false;
     Tensor<1, dim> expected, v_start, measured;

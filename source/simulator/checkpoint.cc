@@ -208,9 +208,9 @@ namespace Sable
     using FieldTransfer =
       parallel::distributed::CellDataTransfer<dim, dim, Vector<double>>;
 
-    /** phi, v (dim), p, d(phi)/dt, k, epsilon per cell. */
+    /** phi, v (dim), p, d(phi)/dt, k, epsilon, J (dim) per cell. */
     template <int dim>
-    constexpr unsigned int n_fields = dim + 5;
+    constexpr unsigned int n_fields = 2 * dim + 5;
 
     /** The fields of the owned cells, by active cell index. */
     template <int dim>
@@ -232,6 +232,8 @@ namespace Sable
             fields[dim + 2][a] = state.solid_rate[i];
             fields[dim + 3][a] = state.turbulent_energy[i];
             fields[dim + 4][a] = state.dissipation[i];
+            for (unsigned int d = 0; d < dim; ++d)
+              fields[dim + 5 + d][a] = state.friction_impulse[i][d];
           }
       return fields;
     }
@@ -254,6 +256,8 @@ namespace Sable
             state.solid_rate[i]       = fields[dim + 2][a];
             state.turbulent_energy[i] = fields[dim + 3][a];
             state.dissipation[i]      = fields[dim + 4][a];
+            for (unsigned int d = 0; d < dim; ++d)
+              state.friction_impulse[i][d] = fields[dim + 5 + d][a];
           }
     }
 

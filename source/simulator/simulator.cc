@@ -310,6 +310,7 @@ namespace Sable
   {
     exchange.update(state.phi);
     exchange.update(state.velocity);
+    exchange.update(state.friction_impulse);
     exchange.update(state.pressure);
     if (turbulent)
       {
@@ -427,19 +428,54 @@ namespace Sable
       }
     step_times.fluid = phase.wall_time();
     phase.restart();
-    {
-      TimerOutput::Scope t(timer, "granular predictor");
-      granular.predict(fv, exchange, state, state.dt, pressure_system);
-    }
-    step_times.transport = phase.wall_time();
+    // Predictor, QP and the velocity correction with friction: one pass, or
+    // repeated until friction's impulse settles (Transport/Friction
+    // coupling).
     QPResult qp_result;
-    phase.restart();
-    {
-      TimerOutput::Scope t(timer, "solid pressure QP");
-      qp.assemble(pressure_system);
-      qp_result = solve_solid_pressure();
-    }
-    step_times.qp = phase.wall_time();
+    step_times.transport = step_times.qp = 0;
+    coupling_passes                      = 0;
+    coupling_change                      = 0;
+    double friction_time                 = 0;
+    for (;;)
+      {
+        Timer pass;
+        {
+          TimerOutput::Scope t(timer, "granular predictor");
+          granular.predict(fv,
+                           exchange,
+                           state,
+                           state.dt,
+                           pressure_system,
+                           coupling_passes == 0);
+        }
+        step_times.transport += pass.wall_time();
+        pass.restart();
+        {
+          TimerOutput::Scope t(timer, "solid pressure QP");
+          qp.assemble(pressure_system);
+          const QPResult     r   = solve_solid_pressure();
+          const unsigned int its = qp_result.iterations + r.iterations;
+          const unsigned int lin =
+            qp_result.linear_iterations + r.linear_iterations;
+          qp_result                   = r;
+          qp_result.iterations        = its;
+          qp_result.linear_iterations = lin;
+        }
+        step_times.qp += pass.wall_time();
+        pass.restart();
+        {
+          TimerOutput::Scope t(timer, "correction and transport");
+          coupling_change =
+            granular.correct_velocities(fv, exchange, state.dt, state);
+        }
+        friction_time += granular.last_friction().wall_time;
+        step_times.transport +=
+          pass.wall_time() - granular.last_friction().wall_time;
+        ++coupling_passes;
+        if (coupling_passes >= granular.maximum_coupling_passes() ||
+            coupling_change <= granular.coupling_tolerance_value())
+          break;
+      }
     // What the QP promises for phi^{n+1}: phi~ - (A p) / V, to be compared
     // with the field that the transport really produces.
     std::vector<double> promised(fv.cells.size(), 0.);
@@ -454,11 +490,11 @@ namespace Sable
     phase.restart();
     {
       TimerOutput::Scope t(timer, "correction and transport");
-      granular.correct(fv, exchange, state.dt, state);
+      granular.transport(fv, exchange, state.dt, state);
     }
-    step_times.friction = granular.last_friction().wall_time;
-    step_times.transport += phase.wall_time() - step_times.friction;
-    transport_mismatch = 0;
+    step_times.transport += phase.wall_time();
+    step_times.friction = friction_time;
+    transport_mismatch  = 0;
     for (unsigned int c = 0; c < fv.cells.size(); ++c)
       if (fv.cells[c].owned)
         transport_mismatch =
@@ -569,6 +605,11 @@ namespace Sable
               state.step ? granular.last_friction().linear_iterations : 0);
     stats.add("friction_stress_ratio",
               state.step ? granular.last_friction().stress_ratio : 0.);
+    if (granular.carries_friction_impulse())
+      {
+        stats.add("coupling_passes", state.step ? coupling_passes : 0);
+        stats.add("coupling_change", state.step ? coupling_change : 0.);
+      }
     stats.add("outflow_volume", state.step ? granular.last_outflow() : 0.);
     stats.add("inflow_volume", state.step ? granular.last_inflow() : 0.);
     stats.add("refinement_volume_drift", drift);

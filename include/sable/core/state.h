@@ -20,6 +20,13 @@ namespace Sable
     std::vector<double> phi;
     /** Grain velocity v_s, in m/s. */
     std::vector<dealii::Tensor<1, dim>> velocity;
+    /**
+     * The friction impulse of the last step per unit mass (m/s): what
+     * friction changed in the corrected grain velocity. With Transport/
+     * Friction coupling = impulse in predictor the next step's predictor
+     * carries it (zero otherwise).
+     */
+    std::vector<dealii::Tensor<1, dim>> friction_impulse;
     /** Solid pressure p_s of the last step, in Pa. */
     std::vector<double> pressure;
     /**
@@ -43,6 +50,7 @@ namespace Sable
     {
       phi.resize(n);
       velocity.resize(n);
+      friction_impulse.resize(n);
       pressure.resize(n);
       solid_rate.resize(n);
       turbulent_energy.resize(n);

@@ -28,6 +28,17 @@ namespace Sable
   };
 
   /**
+   * How friction and the solid pressure share a step: friction after the
+   * projection, or also the last friction impulse carried in the predictor
+   * (optionally repeated with the QP within the step until it settles).
+   */
+  enum class FrictionCoupling
+  {
+    after_projection,
+    impulse_in_predictor
+  };
+
+  /**
    * The linear complementarity data of one step, on the owned cells:
    * V phi^{n+1} = V phi~ - A p with A = sum over faces of T_f (e_a - e_b)
    * (e_a - e_b)^T (plus T_f e_a e_a^T on open faces), and
@@ -79,15 +90,21 @@ namespace Sable
   /**
    * The granular phase: phi_s and the grain momentum cell-wise (DG0), the
    * projection on face-normal velocities. One step is
-   *  1. predict(): face velocities u~ from the cell velocities plus gravity as
-   *     the difference of g.x between the centroids (the same operator as the
-   *     pressure difference, so a packed bed at rest is an exact equilibrium),
-   *     the upwind predictor fluxes, phi~ and the QP data (A, b);
+   *  1. predict(): face velocities u~ from the cell velocities (plus the
+   *     step's friction impulse with FrictionCoupling::impulse_in_predictor)
+   *     and
+   *     gravity as the difference of g.x between the centroids (the same
+   *     operator as the pressure difference, so a packed bed at rest is an
+   *     exact equilibrium), the upwind predictor fluxes, phi~ and the QP
+   *     data (A, b);
    *  2. the solid-pressure QP (elsewhere);
-   *  3. correct(): the corrected fluxes F = F~ - (T/dt) (p_b - p_a), the
-   *     transport of phi_s with exactly these fluxes (so the constraint holds
-   *     for the transported field), the pressure impulse moved back into the
-   *     cell velocities, and the momentum transport with the same fluxes.
+   *  3. correct_velocities(): the corrected fluxes F = F~ - (T/dt)
+   *     (p_b - p_a), the pressure impulse moved back into the cell
+   *     velocities, and friction (with more than one coupling pass, steps
+   *     1-3 repeat until friction's impulse settles);
+   *  4. transport(): phi_s and the momentum transported with exactly the
+   *     corrected fluxes (so the constraint holds for the transported
+   *     field).
    * See doc/theory.md.
    */
   template <int dim>
@@ -116,23 +133,65 @@ namespace Sable
                      const State<dim>                &state,
                      const MPI_Comm                   comm) const;
 
-    /** Step 1: the predictor and the pressure system, for time step dt. */
+    /**
+     * Step 1: the predictor and the pressure system, for time step dt.
+     * @p first_pass: the first pass of the step (which cells bear load is
+     * taken from its p_s, the last step's, in every pass).
+     */
     void
     predict(const FiniteVolumeGeometry<dim> &geometry,
             GhostExchange<dim>              &exchange,
             const State<dim>                &state,
             const double                     dt,
-            PressureSystem<dim>             &system);
+            PressureSystem<dim>             &system,
+            const bool                       first_pass = true);
 
     /**
-     * Step 3: correct with the solid pressure in @p state (ghosts valid),
-     * transport, and update phi and velocity in @p state (ghosts updated).
+     * Step 3: correct the fluxes and the cell velocities with the solid
+     * pressure in @p state (ghosts valid) and apply friction. With
+     * FrictionCoupling::impulse_in_predictor, the friction impulse in
+     * @p state becomes what friction did in this pass. Returns the largest
+     * change of that impulse over the cells, in units of |g| dt (0 after
+     * projection).
+     */
+    double
+    correct_velocities(const FiniteVolumeGeometry<dim> &geometry,
+                       GhostExchange<dim>              &exchange,
+                       const double                     dt,
+                       State<dim>                      &state);
+
+    /**
+     * Step 4: transport phi_s and the momentum with the fluxes of the last
+     * correct_velocities(), and update phi and velocity in @p state (ghosts
+     * updated).
      */
     void
-    correct(const FiniteVolumeGeometry<dim> &geometry,
-            GhostExchange<dim>              &exchange,
-            const double                     dt,
-            State<dim>                      &state);
+    transport(const FiniteVolumeGeometry<dim> &geometry,
+              GhostExchange<dim>              &exchange,
+              const double                     dt,
+              State<dim>                      &state);
+
+    /** Whether the predictor carries the friction impulse. */
+    bool
+    carries_friction_impulse() const
+    {
+      return coupling == FrictionCoupling::impulse_in_predictor && friction &&
+             friction->active();
+    }
+
+    /** At most this many passes of predictor, QP and friction per step. */
+    unsigned int
+    maximum_coupling_passes() const
+    {
+      return carries_friction_impulse() ? max_coupling_passes : 1;
+    }
+
+    /** The passes stop below this change of the friction impulse. */
+    double
+    coupling_tolerance_value() const
+    {
+      return coupling_tolerance;
+    }
 
     /**
      * Apply @p friction (not owned; may be null) to the corrected velocities
@@ -218,6 +277,9 @@ namespace Sable
     const InterphaseForcing<dim>  *forcing  = nullptr;
     FrictionResult                 friction_result;
     Reconstruction                 reconstruction = Reconstruction::constant;
+    FrictionCoupling coupling            = FrictionCoupling::after_projection;
+    unsigned int     max_coupling_passes = 1;
+    double           coupling_tolerance  = 0.01;
 
     /**
      * The limited gradient of phi_s in every local cell (zero with
@@ -289,6 +351,16 @@ namespace Sable
     /** How much of a free surface each face is (0: none, 1: fully). */
     std::vector<double> surface;
     std::vector<double> bu_pred, bflux_pred;
+    /** The corrected fluxes (interior, boundary) of the last correction. */
+    std::vector<double> flux, bflux;
+    /**
+     * The velocity the step starts from (v^n, plus the friction impulse's
+     * guess when the predictor carries it), and the corrected one after
+     * friction.
+     */
+    std::vector<dealii::Tensor<1, dim>> v_start, v_new;
+    /** p_s at the start of the step, for the free-surface test. */
+    std::vector<double> load_pressure;
     /**
      * Whether a cell can hold or receive grains this step (it holds some or
      * has a face that moves any): the others, most of an empty region, are

@@ -207,11 +207,15 @@ namespace Sable
     unsigned int step_retries = 0;
 
     /** The inflow boundary ids, for messages. */
-    std::string         inflow_ids;
-    double              next_output_time   = 0;
-    double              p_ref              = 1;
-    unsigned int        qp_iterations_max  = 0;
-    double              transport_mismatch = 0;
+    std::string  inflow_ids;
+    double       next_output_time   = 0;
+    double       p_ref              = 1;
+    unsigned int qp_iterations_max  = 0;
+    double       transport_mismatch = 0;
+    /** Passes of predictor, QP and friction in the last step. */
+    unsigned int coupling_passes = 0;
+    /** The change of the friction impulse in its last pass, in |g| dt. */
+    double              coupling_change = 0;
     dealii::Timer       wall_clock;
     dealii::TimerOutput timer;
   };
