@@ -687,9 +687,16 @@ namespace Sable
                 // step). Contact is a load above round-off (the same test
                 // as the predictor's, so that an interior-point solver's
                 // small positive p is none); without gravity the cap is 0
-                // and every approach is stopped, as before.
-                const bool contact = bears_load(p[f.a], cells[f.a].h) ||
-                                     bears_load(p[f.b], cells[f.b].h);
+                // and every approach is stopped, as before. A cell much
+                // lighter than the one it runs into joins it (stopped too):
+                // the face moves at the heavy side's speed, so the capped
+                // approach would stay in place as a speed of a splash that
+                // never arrives (kinetic energy that never decays).
+                const unsigned int other = (c == f.a ? f.b : f.a);
+                const bool         contact =
+                  bears_load(p[f.a], cells[f.a].h) ||
+                  bears_load(p[f.b], cells[f.b].h) ||
+                  state.phi[c] < light_fraction * state.phi[other];
                 const double keep =
                   contact ? 0. :
                             std::min(gap, std::sqrt(2. * g_norm * cells[c].h));

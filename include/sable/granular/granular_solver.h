@@ -259,6 +259,13 @@ namespace Sable
     static constexpr double load_fraction = 1e-6;
 
     /**
+     * In the velocity fit, a cell with less than this fraction of the phi_s
+     * of the cell it runs into is stopped at the face (it joins the heavier
+     * side), also without load.
+     */
+    static constexpr double light_fraction = 0.1;
+
+    /**
      * The centroid-to-pressure distance of each interior face of the last
      * predictor: the centroid distance, or at a free surface the distance
      * from the packed centroid to the surface (ghost fluid).
