@@ -11,16 +11,20 @@
 #                  written before the end, and only the newest two are kept.
 #   A 5th argument TOL compares the statistics with numdiff to that relative
 #   tolerance (absolute 1e-12) instead of exactly (the fluid: see
-#   doc/theory.md, Checkpoints and restarts).
+#   doc/theory.md, Checkpoints and restarts); "exact" or empty: exactly.
+#   Further arguments go to every run of Sable (e.g. --set ENTRY=VALUE).
 set -u
 sable=$1 prm=$2 ranks=$3 mode=$4 tol=${5:-}
+shift $(( $# < 5 ? $# : 5 ))
+extra=("$@")
+[ "$tol" = exact ] && tol=
 work=$(mktemp -d "${TMPDIR:-/tmp}/sable-restart.XXXXXX")
 trap 'rm -rf "$work"' EXIT
 run() { # dir ranks [sable args...]
   local dir=$1 n=$2; shift 2
   mkdir -p "$dir"
-  (cd "$dir" && mpirun --oversubscribe -np "$n" "$sable" "$prm" "$@" \
-     >> log 2>&1)
+  (cd "$dir" && mpirun --oversubscribe -np "$n" "$sable" "$prm" \
+     ${extra[@]+"${extra[@]}"} "$@" >> log 2>&1)
 }
 fail() { echo "FAIL: $*"; for l in "$work"/*/log; do echo "== $l"; tail -20 "$l"; done; exit 1; }
 # Statistics without the timings (wall_time, time_*: the only columns that
