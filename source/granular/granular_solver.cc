@@ -358,11 +358,12 @@ namespace Sable
     if (first_pass)
       load_pressure = state.pressure;
     // The velocity the step starts from: v^n, plus the guess of this step's
-    // friction impulse when the predictor carries it.
+    // friction impulse (dt times the last step's friction acceleration)
+    // when the predictor carries it.
     v_start = state.velocity;
     if (carries_friction_impulse())
       for (unsigned int c = 0; c < cells.size(); ++c)
-        v_start[c] += state.friction_impulse[c];
+        v_start[c] += dt * state.friction_acceleration[c];
     compute_phi_gradients(geometry, exchange, state.phi);
 
     for (unsigned int i = 0; i < nfaces; ++i)
@@ -768,30 +769,29 @@ namespace Sable
     friction_result = FrictionResult();
     if (!friction || !friction->active())
       return 0;
-    if (!carries_friction_impulse())
-      {
-        friction_result = friction->apply(
-          geometry, exchange, state.phi, p, distance, dt, v_new);
-        return 0;
-      }
-    auto &J = state.friction_impulse;
-    for (unsigned int c = 0; c < cells.size(); ++c)
-      v_new[c] -= J[c];
-    const std::vector<Tensor<1, dim>> v_free = v_new;
+    const bool carried = carries_friction_impulse();
+    auto      &a       = state.friction_acceleration;
+    if (carried)
+      for (unsigned int c = 0; c < cells.size(); ++c)
+        v_new[c] -= dt * a[c];
+    const std::vector<Tensor<1, dim>> v_free =
+      carried ? v_new : std::vector<Tensor<1, dim>>();
     friction_result =
       friction->apply(geometry, exchange, state.phi, p, distance, dt, v_new);
+    if (!carried)
+      return 0;
     double change = 0;
     for (unsigned int c = 0; c < cells.size(); ++c)
       {
         if (!cells[c].owned)
           continue;
-        const Tensor<1, dim> J_new =
-          state.phi[c] > holding_fraction * run.phi_max ? v_new[c] - v_free[c] :
-                                                          Tensor<1, dim>();
-        change = std::max(change, (J_new - J[c]).norm());
-        J[c]   = J_new;
+        const Tensor<1, dim> J = state.phi[c] > holding_fraction * run.phi_max ?
+                                   v_new[c] - v_free[c] :
+                                   Tensor<1, dim>();
+        change                 = std::max(change, (J - dt * a[c]).norm());
+        a[c]                   = J / dt;
       }
-    exchange.update(J);
+    exchange.update(a);
     const double scale = (g_norm > 0 ? g_norm : 1e-3) * dt;
     return Utilities::MPI::max(change, geometry.communicator) / scale;
   }

@@ -42,10 +42,13 @@ namespace Sable
   } // namespace
 
   /**
-   * The grains inside a box: their volume, their mass-weighted mean velocity
-   * and mean solid pressure (columns region_volume, region_velocity_x, ...,
-   * region_speed, region_pressure). Used to tell a flowing layer from one at
-   * rest away from its ends, and to measure a discharge rate.
+   * The grains inside a box (an empty corner leaves it open on that side):
+   * their volume, their mass-weighted mean velocity and centroid and the
+   * mean solid pressure (columns region_volume, region_velocity_x, ...,
+   * region_speed, region_centroid_x, ..., region_pressure). Used to tell a
+   * flowing layer from one at rest away from its ends, to check that held
+   * material stays put (the centroid's drift, which the velocities after
+   * friction do not show), and to measure a discharge rate.
    */
   template <int dim>
   class RegionAverage : public Postprocessor<dim>
@@ -191,13 +194,15 @@ namespace Sable
       if (ctx.state.time >= check_from)
         {
           largest_speed = std::max(largest_speed, last_speed);
-          if (!have_reference)
+          // (An empty box has no centroid: the reference waits for grains.)
+          if (!have_reference && volume > 0)
             {
               reference      = centroid;
               have_reference = true;
             }
-          largest_drift =
-            std::max(largest_drift, (centroid - reference).norm());
+          if (have_reference && volume > 0)
+            largest_drift =
+              std::max(largest_drift, (centroid - reference).norm());
         }
       AssertThrow(max_drift < 0 || largest_drift <= max_drift,
                   ExcMessage("Region average: the centroid of the grains "

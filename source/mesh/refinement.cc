@@ -334,8 +334,8 @@ namespace Sable
     // Fields per active cell: phi, phi v (momentum per volume), p and
     // d(phi)/dt (whose volume-weighted mean keeps the rate of the solid
     // volume, as phi's keeps the volume), k and epsilon (means of positive
-    // values stay positive), and phi J (the friction impulse, mass-weighted
-    // like the velocity).
+    // values stay positive), and phi a (a the friction acceleration of the
+    // predictor, mass-weighted like the velocity).
     const unsigned int          nfields = 2 * dim + 5;
     std::vector<Vector<double>> in(nfields,
                                    Vector<double>(tria.n_active_cells()));
@@ -353,7 +353,8 @@ namespace Sable
           in[dim + 3][a] = state.turbulent_energy[i];
           in[dim + 4][a] = state.dissipation[i];
           for (unsigned int d = 0; d < dim; ++d)
-            in[dim + 5 + d][a] = state.phi[i] * state.friction_impulse[i][d];
+            in[dim + 5 + d][a] =
+              state.phi[i] * state.friction_acceleration[i][d];
           volume_before += state.phi[i] * geometry.cells[i].volume;
         }
     volume_before = Utilities::MPI::sum(volume_before, comm);
@@ -408,7 +409,7 @@ namespace Sable
           state.turbulent_energy[i] = out[dim + 3][a];
           state.dissipation[i]      = out[dim + 4][a];
           for (unsigned int d = 0; d < dim; ++d)
-            state.friction_impulse[i][d] =
+            state.friction_acceleration[i][d] =
               phi > 0 ? out[dim + 5 + d][a] / phi : 0.;
           volume_after += phi * geometry.cells[i].volume;
         }

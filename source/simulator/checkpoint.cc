@@ -208,7 +208,10 @@ namespace Sable
     using FieldTransfer =
       parallel::distributed::CellDataTransfer<dim, dim, Vector<double>>;
 
-    /** phi, v (dim), p, d(phi)/dt, k, epsilon, J (dim) per cell. */
+    /**
+     * phi, v (dim), p, d(phi)/dt, k, epsilon and the friction acceleration
+     * (dim) per cell.
+     */
     template <int dim>
     constexpr unsigned int n_fields = 2 * dim + 5;
 
@@ -233,7 +236,7 @@ namespace Sable
             fields[dim + 3][a] = state.turbulent_energy[i];
             fields[dim + 4][a] = state.dissipation[i];
             for (unsigned int d = 0; d < dim; ++d)
-              fields[dim + 5 + d][a] = state.friction_impulse[i][d];
+              fields[dim + 5 + d][a] = state.friction_acceleration[i][d];
           }
       return fields;
     }
@@ -257,7 +260,7 @@ namespace Sable
             state.turbulent_energy[i] = fields[dim + 3][a];
             state.dissipation[i]      = fields[dim + 4][a];
             for (unsigned int d = 0; d < dim; ++d)
-              state.friction_impulse[i][d] = fields[dim + 5 + d][a];
+              state.friction_acceleration[i][d] = fields[dim + 5 + d][a];
           }
     }
 
@@ -291,8 +294,9 @@ namespace Sable
     }
 
     /** Format tag of the files: bump it when their layout changes (4: the
-     * friction warm start holds the cells of the strain-rate form). */
-    constexpr unsigned int format_version = 4;
+     * friction warm start holds the cells of the strain-rate form; 5: the
+     * friction acceleration per cell, the region average's centroid). */
+    constexpr unsigned int format_version = 5;
   } // namespace
 
   template <int dim>

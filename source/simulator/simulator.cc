@@ -310,7 +310,7 @@ namespace Sable
   {
     exchange.update(state.phi);
     exchange.update(state.velocity);
-    exchange.update(state.friction_impulse);
+    exchange.update(state.friction_acceleration);
     exchange.update(state.pressure);
     if (turbulent)
       {
@@ -366,12 +366,10 @@ namespace Sable
         pcout << "  Solid pressure: " << qp_parameters.solver_name
               << " ended at residual " << result.residual << " (" << result.note
               << "); trying " << qp_parameters.fallback_name << std::endl;
-        pressure_vector               = warm;
-        const unsigned int its        = result.iterations;
-        const unsigned int linear_its = result.linear_iterations;
-        result                        = qp_fallback->solve(qp, pressure_vector);
-        result.iterations += its;
-        result.linear_iterations += linear_its;
+        pressure_vector      = warm;
+        const QPResult first = result;
+        result               = qp_fallback->solve(qp, pressure_vector);
+        result.add_iterations_of(first);
         result.note = "fallback " + qp_parameters.fallback_name;
       }
     if (result.residual > qp_parameters.tolerance)
@@ -435,7 +433,9 @@ namespace Sable
     step_times.transport = step_times.qp = 0;
     coupling_passes                      = 0;
     coupling_change                      = 0;
-    double friction_time                 = 0;
+    // The work of all passes (passes, CG iterations, time); the stress
+    // ratio is the last pass's.
+    step_friction = FrictionResult();
     for (;;)
       {
         Timer pass;
@@ -453,13 +453,9 @@ namespace Sable
         {
           TimerOutput::Scope t(timer, "solid pressure QP");
           qp.assemble(pressure_system);
-          const QPResult     r   = solve_solid_pressure();
-          const unsigned int its = qp_result.iterations + r.iterations;
-          const unsigned int lin =
-            qp_result.linear_iterations + r.linear_iterations;
-          qp_result                   = r;
-          qp_result.iterations        = its;
-          qp_result.linear_iterations = lin;
+          QPResult r = solve_solid_pressure();
+          r.add_iterations_of(qp_result);
+          qp_result = r;
         }
         step_times.qp += pass.wall_time();
         pass.restart();
@@ -468,9 +464,12 @@ namespace Sable
           coupling_change =
             granular.correct_velocities(fv, exchange, state.dt, state);
         }
-        friction_time += granular.last_friction().wall_time;
-        step_times.transport +=
-          pass.wall_time() - granular.last_friction().wall_time;
+        const FrictionResult &fr = granular.last_friction();
+        step_friction.passes += fr.passes;
+        step_friction.linear_iterations += fr.linear_iterations;
+        step_friction.stress_ratio = fr.stress_ratio;
+        step_friction.wall_time += fr.wall_time;
+        step_times.transport += pass.wall_time() - fr.wall_time;
         ++coupling_passes;
         if (coupling_passes >= granular.maximum_coupling_passes() ||
             coupling_change <= granular.coupling_tolerance_value())
@@ -493,7 +492,7 @@ namespace Sable
       granular.transport(fv, exchange, state.dt, state);
     }
     step_times.transport += phase.wall_time();
-    step_times.friction = friction_time;
+    step_times.friction = step_friction.wall_time;
     transport_mismatch  = 0;
     for (unsigned int c = 0; c < fv.cells.size(); ++c)
       if (fv.cells[c].owned)
@@ -599,12 +598,11 @@ namespace Sable
     stats.add("qp_iterations", qp_result.iterations);
     stats.add("qp_kkt_residual", qp_result.residual);
     stats.add("qp_linear_iterations", qp_result.linear_iterations);
-    stats.add("friction_iterations",
-              state.step ? granular.last_friction().passes : 0);
+    stats.add("friction_iterations", state.step ? step_friction.passes : 0);
     stats.add("friction_cg_iterations",
-              state.step ? granular.last_friction().linear_iterations : 0);
+              state.step ? step_friction.linear_iterations : 0);
     stats.add("friction_stress_ratio",
-              state.step ? granular.last_friction().stress_ratio : 0.);
+              state.step ? step_friction.stress_ratio : 0.);
     if (granular.carries_friction_impulse())
       {
         stats.add("coupling_passes", state.step ? coupling_passes : 0);

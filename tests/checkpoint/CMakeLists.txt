@@ -19,10 +19,13 @@ sable_script_test(fluid_restart_kill_in_write.mpirun=2 restart.sh ${_dir}/fluid_
 sable_script_test(turbulent_restart_kill_in_write.mpirun=1 restart.sh ${_dir}/turbulent_restart.prm 1 kill-in-write)
 sable_script_test(turbulent_restart_kill_in_write.mpirun=2 restart.sh ${_dir}/turbulent_restart.prm 2 kill-in-write)
 sable_script_test(restart_kill_anytime restart.sh ${_collapse} 1 kill-anytime)
-# The friction impulse of the predictor (State::friction_impulse) is carried
-# through refinement and checkpoints: the resumed run is identical too.
+# The friction impulse of the predictor (State::friction_acceleration) is in
+# the checkpoint: the resumed run is identical too (with two coupling passes
+# per step, so that the pass loop runs on two ranks).
 sable_script_test(restart_friction_impulse.mpirun=2 restart.sh ${_collapse} 2
-  kill-in-write exact --set "Transport/Friction coupling=impulse in predictor")
+  kill-in-write exact --set "Transport/Friction coupling=impulse in predictor"
+  --set "Transport/Maximum coupling passes=2"
+  --set "Transport/Coupling tolerance=0")
 sable_script_test(restart_other_ranks restart.sh ${_collapse} 2 other-ranks)
 sable_script_test(restart_wall_time restart.sh ${_collapse} 1 wall-time)
 sable_script_test(fault_nan_once faults.sh ${_packing} nan-once)

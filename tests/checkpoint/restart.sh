@@ -1,5 +1,6 @@
 #!/bin/bash
-# Checkpoint/restart checks. Usage: restart.sh SABLE PRM RANKS MODE
+# Checkpoint/restart checks. Usage:
+#   restart.sh SABLE PRM RANKS MODE [TOL|exact [SABLE ARGS...]]
 #   kill-in-write  the run dies (SIGKILL) while writing its 3rd checkpoint;
 #                  the two before it must be intact, and the run resumed from
 #                  the newest must end with the statistics (all but the
@@ -63,7 +64,7 @@ case "$mode" in
     ;;
   kill-anytime)
     mkdir -p "$work/cut"
-    (cd "$work/cut" && exec "$sable" "$prm" > log 2>&1) &
+    (cd "$work/cut" && exec "$sable" "$prm" ${extra[@]+"${extra[@]}"} > log 2>&1) &
     pid=$!
     # Wait for the first complete checkpoint, then somewhere in the run.
     for i in $(seq 1 600); do

@@ -21,12 +21,13 @@ namespace Sable
     /** Grain velocity v_s, in m/s. */
     std::vector<dealii::Tensor<1, dim>> velocity;
     /**
-     * The friction impulse of the last step per unit mass (m/s): what
-     * friction changed in the corrected grain velocity. With Transport/
-     * Friction coupling = impulse in predictor the next step's predictor
-     * carries it (zero otherwise).
+     * Friction's change of the corrected grain velocity in the last step,
+     * divided by that step's dt (m/s^2). With Transport/Friction coupling =
+     * impulse in predictor the next step's predictor carries dt times it,
+     * the friction impulse J (zero otherwise). Kept as a rate so that J
+     * follows a change of dt (a retry, the CFL bound, the last step).
      */
-    std::vector<dealii::Tensor<1, dim>> friction_impulse;
+    std::vector<dealii::Tensor<1, dim>> friction_acceleration;
     /** Solid pressure p_s of the last step, in Pa. */
     std::vector<double> pressure;
     /**
@@ -50,7 +51,7 @@ namespace Sable
     {
       phi.resize(n);
       velocity.resize(n);
-      friction_impulse.resize(n);
+      friction_acceleration.resize(n);
       pressure.resize(n);
       solid_rate.resize(n);
       turbulent_energy.resize(n);

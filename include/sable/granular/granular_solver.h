@@ -34,7 +34,9 @@ namespace Sable
    */
   enum class FrictionCoupling
   {
+    /** Friction after the QP; the transport uses the projection's fluxes. */
     after_projection,
+    /** The predictor also carries dt times the last friction acceleration. */
     impulse_in_predictor
   };
 
@@ -149,10 +151,10 @@ namespace Sable
     /**
      * Step 3: correct the fluxes and the cell velocities with the solid
      * pressure in @p state (ghosts valid) and apply friction. With
-     * FrictionCoupling::impulse_in_predictor, the friction impulse in
-     * @p state becomes what friction did in this pass. Returns the largest
-     * change of that impulse over the cells, in units of |g| dt (0 after
-     * projection).
+     * FrictionCoupling::impulse_in_predictor, the friction acceleration in
+     * @p state becomes what friction did in this pass, divided by dt. Returns
+     * the largest change of that impulse over the cells, in units of |g| dt (0
+     * after projection).
      */
     double
     correct_velocities(const FiniteVolumeGeometry<dim> &geometry,

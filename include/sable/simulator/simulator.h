@@ -215,7 +215,12 @@ namespace Sable
     /** Passes of predictor, QP and friction in the last step. */
     unsigned int coupling_passes = 0;
     /** The change of the friction impulse in its last pass, in |g| dt. */
-    double              coupling_change = 0;
+    double coupling_change = 0;
+    /**
+     * Friction over the passes of the last step: passes, CG iterations and
+     * time summed, the stress ratio of the last pass.
+     */
+    FrictionResult      step_friction;
     dealii::Timer       wall_clock;
     dealii::TimerOutput timer;
   };

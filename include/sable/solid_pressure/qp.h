@@ -120,6 +120,17 @@ namespace Sable
     bool         converged         = false;
     /** What the solver did beyond the obvious (polishing, a fallback). */
     std::string note;
+
+    /**
+     * Add the iteration counts of an @p earlier solve of the same step (a
+     * fallback's first try, an earlier coupling pass) to this result.
+     */
+    void
+    add_iterations_of(const QPResult &earlier)
+    {
+      iterations += earlier.iterations;
+      linear_iterations += earlier.linear_iterations;
+    }
   };
 } // namespace Sable
 
