@@ -83,15 +83,15 @@ CASES = {
                   (2, 3, 5, "free surface, shear")],
         error="relative L1 distance of the deposit profile A(x) = "
               "int phi_s/phi_max dy from the uniform level-4 run at t = 0.4 s",
-        notes="With the free-surface criterion alone the adaptive runs stay "
-              "at 0.041-0.047: better than uniform level 2 with half its "
-              "cells, short of level 3, because the flowing layer inside the "
+        notes="With the free-surface criterion alone the adaptive runs "
+              "stay near uniform level 2 with fewer than half its cells, "
+              "well short of level 3, because the flowing layer inside the "
               "pile, on which the deposit depends, is left at level 1. The "
               "shear criterion refines it too. The run with minimum level 2 "
-              "is less accurate (0.036) than those with minimum level 1 "
-              "(0.030) with twice the cells; not explained yet (a guess: "
-              "more cells cross the level-2/3 boundary back and forth, and "
-              "each coarsening averages the momentum).",
+              "is less accurate than those with minimum level 1, with twice "
+              "the cells; not explained yet (a guess: more cells cross the "
+              "level-2/3 boundary back and forth, and each coarsening "
+              "averages the momentum).",
     ),
 }
 
