@@ -40,12 +40,13 @@ namespace Sable
       "Material that only friction holds then still moves by about "
       "|g| dt^2 in each step: a creep at a speed of order |g| dt "
       "(doc/theory.md). impulse in predictor: the predictor also carries "
-      "the friction impulse J of the last step (friction's change of the "
-      "corrected velocity, per unit mass), so that the fluxes the QP "
-      "constrains and the transport uses already hold what friction holds; "
-      "friction then acts on the corrected velocity without J, and what it "
-      "changes there is the next J. One QP and one friction solve per step, "
-      "as after projection (more with Maximum coupling passes).");
+      "a friction impulse J = dt a, a being friction's change of the last "
+      "step's corrected velocity divided by that step's dt, so that the "
+      "fluxes the QP constrains and the transport uses already hold what "
+      "friction holds; friction then acts on the corrected velocity "
+      "without J, and what it changes there, over dt, is the next a. One QP "
+      "and one friction solve per step, as after projection (more with "
+      "Maximum coupling passes).");
     prm.declare_entry(
       "Maximum coupling passes",
       "1",

@@ -194,13 +194,17 @@ namespace Sable
       if (ctx.state.time >= check_from)
         {
           largest_speed = std::max(largest_speed, last_speed);
-          // (An empty box has no centroid: the reference waits for grains.)
-          if (!have_reference && volume > 0)
+          // (An empty box has no centroid, and traces have none worth
+          // keeping: the reference waits for grains.)
+          const bool holds_grains =
+            volume > GranularSolver<dim>::holding_fraction * ctx.run.phi_max *
+                       cell_volume;
+          if (!have_reference && holds_grains)
             {
               reference      = centroid;
               have_reference = true;
             }
-          if (have_reference && volume > 0)
+          if (have_reference && holds_grains)
             largest_drift =
               std::max(largest_drift, (centroid - reference).norm());
         }

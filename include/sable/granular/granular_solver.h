@@ -153,8 +153,8 @@ namespace Sable
      * pressure in @p state (ghosts valid) and apply friction. With
      * FrictionCoupling::impulse_in_predictor, the friction acceleration in
      * @p state becomes what friction did in this pass, divided by dt. Returns
-     * the largest change of that impulse over the cells, in units of |g| dt (0
-     * after projection).
+     * the largest change over the cells of the impulse J = dt a, in units of
+     * |g| dt (0 after projection).
      */
     double
     correct_velocities(const FiniteVolumeGeometry<dim> &geometry,
