@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <sstream>
 
 namespace Sable
 {
@@ -80,6 +81,26 @@ namespace Sable
     max_coupling_passes = prm.get_integer("Maximum coupling passes");
     coupling_tolerance  = prm.get_double("Coupling tolerance");
     prm.leave_subsection();
+  }
+
+  template <int dim>
+  std::string
+  GranularSolver<dim>::describe_coupling() const
+  {
+    if (coupling == FrictionCoupling::after_projection)
+      return "friction after the projection" +
+             (max_coupling_passes > 1 ?
+                std::string("; Maximum coupling passes = ") +
+                  std::to_string(max_coupling_passes) +
+                  " is ignored (it applies to the impulse in the predictor)" :
+                std::string());
+    std::ostringstream s;
+    s << "friction impulse in the predictor, at most " << max_coupling_passes
+      << " pass(es) per step";
+    if (max_coupling_passes > 1)
+      s << " (until J changes by less than " << coupling_tolerance
+        << " |g| dt)";
+    return s.str();
   }
 
   template <int dim>

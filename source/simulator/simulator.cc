@@ -768,6 +768,9 @@ namespace Sable
           << (qp_fallback ? ", fallback " + qp_fallback->describe() : "")
           << '\n'
           << "  friction: " << friction.describe() << '\n'
+          << (friction.active() ?
+                "  friction coupling: " + granular.describe_coupling() + '\n' :
+                std::string())
           << (fluid.enabled() ?
                 "  fluid: porosity-weighted Navier-Stokes (Q2-Q1, " +
                   turbulence->describe() + "), " + fluid.describe() +

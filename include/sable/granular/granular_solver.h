@@ -11,6 +11,7 @@
 #include <sable/mesh/geometry.h>
 #include <sable/mesh/ghost_exchange.h>
 
+#include <string>
 #include <utility>
 #include <vector>
 
@@ -187,6 +188,13 @@ namespace Sable
     {
       return carries_friction_impulse() ? max_coupling_passes : 1;
     }
+
+    /**
+     * How friction and the QP share a step, for the run's summary (and
+     * that the passes are ignored after the projection, if they were set).
+     */
+    std::string
+    describe_coupling() const;
 
     /** The passes stop below this change of the friction impulse. */
     double
