@@ -376,16 +376,22 @@ namespace Sable
     touched.resize(cells.size());
     for (unsigned int c = 0; c < cells.size(); ++c)
       touched[c] = state.phi[c] > 0;
-    // Which cells bear load is decided by p^n, also in later passes.
-    if (first_pass)
+    // Which cells bear load is decided by p^n, also in later passes (which
+    // see the p_s of the pass before in the state).
+    if (first_pass && maximum_coupling_passes() > 1)
       load_pressure = state.pressure;
+    const std::vector<double> &p_n =
+      maximum_coupling_passes() > 1 ? load_pressure : state.pressure;
     // The velocity the step starts from: v^n, plus the guess of this step's
     // friction impulse (dt times the last step's friction acceleration)
     // when the predictor carries it.
-    v_start = state.velocity;
     if (carries_friction_impulse())
-      for (unsigned int c = 0; c < cells.size(); ++c)
-        v_start[c] += dt * state.friction_acceleration[c];
+      {
+        v_start = state.velocity;
+        for (unsigned int c = 0; c < cells.size(); ++c)
+          v_start[c] += dt * state.friction_acceleration[c];
+      }
+    const auto &v0 = start_velocity(state);
     compute_phi_gradients(geometry, exchange, state.phi);
 
     for (unsigned int i = 0; i < nfaces; ++i)
@@ -401,9 +407,8 @@ namespace Sable
         touched[f.a] = touched[f.b] = 1;
         // Mass-weighted face velocity plus gravity as the difference of
         // g.x between the centroids.
-        const Tensor<1, dim> v =
-          (pa * v_start[f.a] + pb * v_start[f.b]) / (pa + pb);
-        double u = f.normal * v + dt * (gravity * f.direction);
+        const Tensor<1, dim> v = (pa * v0[f.a] + pb * v0[f.b]) / (pa + pb);
+        double               u = f.normal * v + dt * (gravity * f.direction);
         if (forcing)
           {
             // Implicit drag toward the fluid, mass-weighted like v, and the
@@ -438,8 +443,8 @@ namespace Sable
         distance[i]    = f.distance;
         const auto &ca = cells[f.a];
         const auto &cb = cells[f.b];
-        const bool  la = bears_load(load_pressure[f.a], ca.h);
-        const bool  lb = bears_load(load_pressure[f.b], cb.h);
+        const bool  la = bears_load(p_n[f.a], ca.h);
+        const bool  lb = bears_load(p_n[f.b], cb.h);
         if (la != lb)
           {
             const double d_loaded =
@@ -455,7 +460,7 @@ namespace Sable
         const auto  &f  = geometry.boundary_faces[j];
         const double pa = state.phi[f.a];
         // The cell's own predicted normal velocity, with the implicit drag.
-        double u = f.normal * v_start[f.a] + dt * (gravity * f.direction);
+        double u = f.normal * v0[f.a] + dt * (gravity * f.direction);
         if (forcing)
           {
             const auto  &F  = *forcing;
@@ -463,7 +468,7 @@ namespace Sable
             brelax[j]       = 1. / (1. + dt * (F.drag_rate[f.a] + ks));
             u               = (u + dt * f.normal *
                        (F.drag_rate[f.a] * F.fluid_velocity[f.a] +
-                        F.pressure_acceleration[f.a] + ks * v_start[f.a])) *
+                        F.pressure_acceleration[f.a] + ks * v0[f.a])) *
                 brelax[j];
           }
         switch (f.kind)
@@ -636,12 +641,13 @@ namespace Sable
     // reconstruction of the face impulses. It is exact for a uniform
     // acceleration, so the impulses that balance gravity cancel it exactly.
     const double g_norm = gravity.norm();
+    const auto  &v0     = start_velocity(state);
     v_new.assign(cells.size(), Tensor<1, dim>());
     for (unsigned int c = 0; c < cells.size(); ++c)
       {
         if (!cells[c].owned)
           continue;
-        v_new[c] = v_start[c];
+        v_new[c] = v0[c];
         if (state.phi[c] <= 0)
           continue;
         double k_c = 0, ks_c = 0;
@@ -688,12 +694,11 @@ namespace Sable
             // the one beneath it and compacted only by the g dt of each
             // step: dense flows lost their load, and their friction, as dt
             // shrank. doc/theory.md, Time-step dependence.)
-            double own = f.normal * v_start[c] + dt * (gravity * f.direction);
+            double own = f.normal * v0[c] + dt * (gravity * f.direction);
             if (forcing)
-              own =
-                (own + dt * (k_c * (f.normal * forcing->fluid_velocity[c]) +
-                             fluid_push[i] + ks_c * (f.normal * v_start[c]))) /
-                (1. + dt * (k_c + ks_c));
+              own = (own + dt * (k_c * (f.normal * forcing->fluid_velocity[c]) +
+                                 fluid_push[i] + ks_c * (f.normal * v0[c]))) /
+                    (1. + dt * (k_c + ks_c));
             const double final_velocity =
               u_pred[i] + du[i] +
               surface[i] * (u_material[i] - u_pred[i] - du[i]);
@@ -716,12 +721,12 @@ namespace Sable
                 // approach would stay in place as a speed of a splash that
                 // never arrives (kinetic energy that never decays).
                 const unsigned int other = (c == f.a ? f.b : f.a);
-                const bool         contact =
+                const bool         stopped =
                   bears_load(p[f.a], cells[f.a].h) ||
                   bears_load(p[f.b], cells[f.b].h) ||
                   state.phi[c] < light_fraction * state.phi[other];
                 const double keep =
-                  contact ? 0. :
+                  stopped ? 0. :
                             std::min(gap, std::sqrt(2. * g_norm * cells[c].h));
                 impulse = (final_velocity - own) * (1. - keep / gap);
               }
@@ -762,7 +767,7 @@ namespace Sable
               }
             v_new[c] = (v_new[c] + dt * (gravity + push +
                                          k_c * forcing->fluid_velocity[c] +
-                                         ks_c * v_start[c])) /
+                                         ks_c * v0[c])) /
                        (1. + dt * (k_c + ks_c));
           }
         if (tr > 0)

@@ -464,12 +464,10 @@ namespace Sable
           coupling_change =
             granular.correct_velocities(fv, exchange, state.dt, state);
         }
-        const FrictionResult &fr = granular.last_friction();
-        step_friction.passes += fr.passes;
-        step_friction.linear_iterations += fr.linear_iterations;
-        step_friction.stress_ratio = fr.stress_ratio;
-        step_friction.wall_time += fr.wall_time;
+        FrictionResult fr = granular.last_friction();
         step_times.transport += pass.wall_time() - fr.wall_time;
+        fr.add_work_of(step_friction);
+        step_friction = fr;
         ++coupling_passes;
         if (coupling_passes >= granular.maximum_coupling_passes() ||
             coupling_change <= granular.coupling_tolerance_value())

@@ -37,6 +37,19 @@ namespace Sable
     double stress_ratio = 0;
     /** Wall time of the friction step, in s (max over the ranks). */
     double wall_time = 0;
+
+    /**
+     * Add the passes, CG iterations and time of an @p earlier friction step
+     * of the same time step (an earlier coupling pass) to this result; the
+     * stress ratio stays this one's.
+     */
+    void
+    add_work_of(const FrictionResult &earlier)
+    {
+      passes += earlier.passes;
+      linear_iterations += earlier.linear_iterations;
+      wall_time += earlier.wall_time;
+    }
   };
 
   /**

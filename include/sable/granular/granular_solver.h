@@ -371,12 +371,23 @@ namespace Sable
     /** The corrected fluxes (interior, boundary) of the last correction. */
     std::vector<double> flux, bflux;
     /**
-     * The velocity the step starts from (v^n, plus the friction impulse's
-     * guess when the predictor carries it), and the corrected one after
-     * friction.
+     * v^n plus the guess of the step's friction impulse (filled only when
+     * the predictor carries it), and the corrected velocity after friction.
      */
     std::vector<dealii::Tensor<1, dim>> v_start, v_new;
-    /** p_s at the start of the step, for the free-surface test. */
+    /**
+     * The velocity the step starts from: v_start when the predictor carries
+     * the friction impulse, else v^n of @p state itself.
+     */
+    const std::vector<dealii::Tensor<1, dim>> &
+    start_velocity(const State<dim> &state) const
+    {
+      return carries_friction_impulse() ? v_start : state.velocity;
+    }
+    /**
+     * p_s at the start of the step, for the free-surface test of later
+     * coupling passes (with one pass the state's p_s is still p^n).
+     */
     std::vector<double> load_pressure;
     /**
      * Whether a cell can hold or receive grains this step (it holds some or
