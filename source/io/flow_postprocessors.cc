@@ -569,6 +569,150 @@ namespace Sable
   };
 
   /**
+   * How fast the grains turn about an axis (along z, through a centre in
+   * the plane (x, y)): the angular velocity of the rigid rotation nearest to
+   * the velocity field, omega = sum m (r x v)_z / sum m |r|^2 with m the
+   * solid volume of a cell and r its centroid's offset from the axis in the
+   * plane. A bed that turns with a drum's wall gives the wall's angular
+   * velocity; one that the wall slides under gives less. Column
+   * bed_rotation_rate, in rad/s (positive counter-clockwise). With an
+   * Expected rotation rate the run stops (non-zero exit) when the rate
+   * leaves its band within the check window.
+   */
+  template <int dim>
+  class BedRotation : public Postprocessor<dim>
+  {
+  public:
+    /** Declare the entries of subsection "Bed rotation". */
+    static void
+    declare_parameters(ParameterHandler &prm)
+    {
+      prm.declare_entry("Center",
+                        "0,0",
+                        Patterns::Anything(),
+                        "The axis of rotation (x,y), in m; in 3D the axis "
+                        "is along z.");
+      prm.declare_entry("Expected rotation rate",
+                        "",
+                        Patterns::Anything(),
+                        "If set (rad/s), the bed's rotation rate is compared "
+                        "with it at every step of the check window, relative "
+                        "to its magnitude: a check that a moving wall drags "
+                        "the grains with it.");
+      prm.declare_entry("Rotation tolerance",
+                        "0.05",
+                        Patterns::Double(0.),
+                        "Allowed relative deviation from the expected "
+                        "rotation rate.");
+      prm.declare_entry("Check window",
+                        "0,1e300",
+                        Patterns::Anything(),
+                        "Start and end time of the check, in s.");
+    }
+
+    void
+    parse_parameters(ParameterHandler &prm) override
+    {
+      const auto c =
+        parse_doubles(prm.get("Center"), 2, "Postprocess/Bed rotation/Center");
+      center[0] = c[0];
+      center[1] = c[1];
+      check     = !Utilities::trim(prm.get("Expected rotation rate")).empty();
+      if (check)
+        expected = parse_doubles(prm.get("Expected rotation rate"),
+                                 1,
+                                 "Postprocess/Bed rotation/Expected rotation "
+                                 "rate")[0];
+      AssertThrow(!check || expected != 0,
+                  ExcMessage("Postprocess/Bed rotation/Expected rotation "
+                             "rate must not be 0 (the tolerance is relative "
+                             "to it)."));
+      tolerance    = prm.get_double("Rotation tolerance");
+      const auto w = parse_doubles(prm.get("Check window"),
+                                   2,
+                                   "Postprocess/Bed rotation/Check window");
+      window_start = w[0];
+      window_end   = w[1];
+      AssertThrow(window_start <= window_end,
+                  ExcMessage("Postprocess/Bed rotation/Check window: the "
+                             "start " +
+                             six_digits(window_start) + " s is after the end " +
+                             six_digits(window_end) + " s."));
+    }
+
+    void
+    execute(const StepContext<dim> &ctx, Statistics &statistics) override
+    {
+      const auto &cells = ctx.geometry.cells;
+      double      s[2]  = {0, 0}; // sum m (r x v)_z, sum m |r|^2
+      for (unsigned int c = 0; c < cells.size(); ++c)
+        {
+          if (!cells[c].owned || ctx.state.phi[c] <= 0)
+            continue;
+          const double m = ctx.state.phi[c] * cells[c].volume;
+          const double x = cells[c].centroid[0] - center[0];
+          const double y = cells[c].centroid[1] - center[1];
+          const auto  &v = ctx.state.velocity[c];
+          s[0] += m * (x * v[1] - y * v[0]);
+          s[1] += m * (x * x + y * y);
+        }
+      Utilities::MPI::sum(ArrayView<const double>(s, 2),
+                          ctx.geometry.communicator,
+                          ArrayView<double>(s, 2));
+      last_rate = s[1] > 0 ? s[0] / s[1] : 0.;
+      statistics.add("bed_rotation_rate", last_rate);
+      const double t = ctx.state.time;
+      if (t < window_start || t > window_end)
+        return;
+      lowest  = checked ? std::min(lowest, last_rate) : last_rate;
+      highest = checked ? std::max(highest, last_rate) : last_rate;
+      checked = true;
+      if (!check)
+        return;
+      const double error = std::abs(last_rate - expected) / std::abs(expected);
+      AssertThrow(error <= tolerance,
+                  ExcMessage(
+                    "Bed rotation: the grains turn at " +
+                    six_digits(last_rate) + " rad/s at t = " + six_digits(t) +
+                    " s, " + six_digits(100 * error) + "% from the expected " +
+                    six_digits(expected) + " rad/s (Rotation tolerance " +
+                    six_digits(100 * tolerance) + "%)."));
+    }
+
+    void
+    summary(std::ostream &out) const override
+    {
+      out << "bed rotation: final rate " << six_digits(last_rate) << " rad/s\n";
+      if (checked)
+        out << "bed rotation: from t = " << six_digits(window_start)
+            << " s between " << six_digits(lowest) << " and "
+            << six_digits(highest) << " rad/s\n";
+      if (check && checked)
+        out << "bed rotation: expected " << six_digits(expected)
+            << " rad/s within " << six_digits(100 * tolerance) << "%: "
+            << (std::max(std::abs(lowest - expected),
+                         std::abs(highest - expected)) <=
+                    tolerance * std::abs(expected) ?
+                  "yes" :
+                  "no")
+            << '\n';
+    }
+
+    void
+    serialize(Archive &archive) override
+    {
+      archive &last_rate &lowest &highest &checked;
+    }
+
+  private:
+    Point<2> center;
+    bool     check = false, checked = false;
+    double   expected = 0, tolerance = 0.05;
+    double   window_start = 0, window_end = 1e300;
+    double   last_rate = 0, lowest = 0, highest = 0;
+  };
+
+  /**
    * The fluid across a channel: the bulk velocity (the volume mean of the
    * velocity along the flow axis, column fluid_bulk_velocity) after every
    * step and, at the end of the run, the profile of the velocity, k,
@@ -721,3 +865,8 @@ SABLE_REGISTER_PLUGIN(Sable::Postprocessor,
                       Sable::SurfaceAngle,
                       "surface angle",
                       "angle and flatness of the free surface in a drum")
+SABLE_REGISTER_PLUGIN(Sable::Postprocessor,
+                      Sable::BedRotation,
+                      "bed rotation",
+                      "the angular velocity of the grains about an axis "
+                      "(the rigid rotation nearest to their motion)")

@@ -36,6 +36,12 @@ sable_bad_input(sliding_wall_normal "velocity of wall 2 is not tangential to it"
 sable_bad_input(sliding_wall_twice "id <2> is not a boundary id, is listed twice"
   ${CMAKE_SOURCE_DIR}/tests/friction/sliding_floor.prm
   --set "Boundary conditions/Sliding boundaries=2: 1,0\;2: 0.5,0")
+sable_bad_input(bed_rotation_zero "Bed rotation/Expected rotation rate must not be 0"
+  ${CMAKE_SOURCE_DIR}/tests/friction/drum_wall_drag.prm
+  --set "Postprocess/Bed rotation/Expected rotation rate=0")
+sable_bad_input(bed_rotation_window "Bed rotation/Check window needs 2 comma-separated numbers"
+  ${CMAKE_SOURCE_DIR}/tests/friction/drum_wall_drag.prm
+  --set "Postprocess/Bed rotation/Check window=0.1")
 sable_bad_input(sliding_wall_components "Sliding boundaries, id 2.*2"
   ${CMAKE_SOURCE_DIR}/tests/friction/sliding_floor.prm
   --set "Boundary conditions/Sliding boundaries=2: 1")
