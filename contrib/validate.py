@@ -511,6 +511,12 @@ def drum(args):
         return (sum(s["surface_angle"][i] for i in idx) / len(idx),
                 max(s["surface_flatness"][i] for i in idx))
 
+    def turning(s, omega):
+        # The bed's rotation rate over the last second, in units of the wall's.
+        t = s["time"]
+        idx = [i for i, x in enumerate(t) if x >= t[-1] - 1.0]
+        return sum(s["bed_rotation_rate"][i] for i in idx) / len(idx) / omega
+
     jobs = []
     for level in args.level_list:
         for fr in froude:
@@ -546,9 +552,13 @@ def drum(args):
         ok &= rep.add("angle rises with Fr (last minus first, deg), level %d" % level,
                       angles[-1] - angles[0], 0.0, 0.0, ok=rising, absolute=True)
         ax.semilogx(froude, angles, "o-", label="Sable, level %d" % level)
-        rep.notes.append("Level %d: angle %s deg at Fr = %s." % (
+        rep.notes.append("Level %d: angle %s deg at Fr = %s; the bed turns at %s "
+                         "Omega." % (
             level, ", ".join("%.2f" % a for a in angles),
-            ", ".join("%g" % fr for fr in froude)))
+            ", ".join("%g" % fr for fr in froude),
+            ", ".join("%.2f" % turning(results[(level, fr)],
+                                        math.sqrt(fr * G / R))
+                      for fr in froude)))
         a2, _ = angle(results[(level, "2g")])
         ok &= rep.add("angle with 2g at Fr = 1e-3 (deg), level %d" % level, a2,
                       angles[1], 1.0, absolute=True)
@@ -560,7 +570,10 @@ def drum(args):
     fig.tight_layout()
     fig.savefig(os.path.join(DOC, "drum.png"), dpi=120)
     rep.notes.append("Half-filled drum R = 0.1 m, rough rotating wall, mu(I) "
-                     "(mu_s 0.38). The angle is the mean of the fitted surface "
+                     "(mu_s 0.38) in the strain-rate stress form (the face form "
+                     "resists the bed's rotation: doc/theory.md, The drum's "
+                     "wall). The bed's rotation rate is the column "
+                     "bed_rotation_rate over the last second. The angle is the mean of the fitted surface "
                      "line over the last second; flatness is the rms distance of "
                      "the surface cells from it over the window radius. The time "
                      "step is the prm's (at most 2e-3 s); at the smallest Fr the "

@@ -591,7 +591,8 @@ namespace Sable
                         "0,0",
                         Patterns::Anything(),
                         "The axis of rotation (x,y), in m; in 3D the axis "
-                        "is along z.");
+                        "is along z. (Not taken from Boundary "
+                        "conditions/Rotation center: set both.)");
       prm.declare_entry("Expected rotation rate",
                         "",
                         Patterns::Anything(),
@@ -607,7 +608,10 @@ namespace Sable
       prm.declare_entry("Check window",
                         "0,1e300",
                         Patterns::Anything(),
-                        "Start and end time of the check, in s.");
+                        "Start and end time of the check, in s: it applies "
+                        "to the steps that end after the start and not "
+                        "after the end (never to the state at t = 0, where "
+                        "a drum starts at rest).");
     }
 
     void
@@ -615,15 +619,15 @@ namespace Sable
     {
       const auto c =
         parse_doubles(prm.get("Center"), 2, "Postprocess/Bed rotation/Center");
-      center[0] = c[0];
-      center[1] = c[1];
-      check     = !Utilities::trim(prm.get("Expected rotation rate")).empty();
-      if (check)
+      center[0]  = c[0];
+      center[1]  = c[1];
+      check_rate = !Utilities::trim(prm.get("Expected rotation rate")).empty();
+      if (check_rate)
         expected = parse_doubles(prm.get("Expected rotation rate"),
                                  1,
                                  "Postprocess/Bed rotation/Expected rotation "
                                  "rate")[0];
-      AssertThrow(!check || expected != 0,
+      AssertThrow(!check_rate || expected != 0,
                   ExcMessage("Postprocess/Bed rotation/Expected rotation "
                              "rate must not be 0 (the tolerance is relative "
                              "to it)."));
@@ -662,12 +666,18 @@ namespace Sable
       last_rate = s[1] > 0 ? s[0] / s[1] : 0.;
       statistics.add("bed_rotation_rate", last_rate);
       const double t = ctx.state.time;
-      if (t < window_start || t > window_end)
+      if (t <= window_start || t > window_end)
         return;
-      lowest  = checked ? std::min(lowest, last_rate) : last_rate;
-      highest = checked ? std::max(highest, last_rate) : last_rate;
-      checked = true;
-      if (!check)
+      AssertThrow(!check_rate || s[1] > 0,
+                  ExcMessage("Bed rotation: there are no grains at t = " +
+                             six_digits(t) +
+                             " s to compare with the Expected rotation "
+                             "rate."));
+      lowest        = have_extremes ? std::min(lowest, last_rate) : last_rate;
+      highest       = have_extremes ? std::max(highest, last_rate) : last_rate;
+      last_checked  = t;
+      have_extremes = true;
+      if (!check_rate)
         return;
       const double error = std::abs(last_rate - expected) / std::abs(expected);
       AssertThrow(error <= tolerance,
@@ -683,11 +693,11 @@ namespace Sable
     summary(std::ostream &out) const override
     {
       out << "bed rotation: final rate " << six_digits(last_rate) << " rad/s\n";
-      if (checked)
-        out << "bed rotation: from t = " << six_digits(window_start)
-            << " s between " << six_digits(lowest) << " and "
-            << six_digits(highest) << " rad/s\n";
-      if (check && checked)
+      if (have_extremes)
+        out << "bed rotation: from t = " << six_digits(window_start) << " s to "
+            << six_digits(last_checked) << " s between " << six_digits(lowest)
+            << " and " << six_digits(highest) << " rad/s\n";
+      if (check_rate && have_extremes)
         out << "bed rotation: expected " << six_digits(expected)
             << " rad/s within " << six_digits(100 * tolerance) << "%: "
             << (std::max(std::abs(lowest - expected),
@@ -701,15 +711,20 @@ namespace Sable
     void
     serialize(Archive &archive) override
     {
-      archive &last_rate &lowest &highest &checked;
+      archive &last_rate &lowest &highest &last_checked &have_extremes;
     }
 
   private:
+    /** The axis, in the plane (x, y). */
     Point<2> center;
-    bool     check = false, checked = false;
-    double   expected = 0, tolerance = 0.05;
-    double   window_start = 0, window_end = 1e300;
-    double   last_rate = 0, lowest = 0, highest = 0;
+    /** Whether an Expected rotation rate is checked, and its band. */
+    bool   check_rate = false;
+    double expected = 0, tolerance = 0.05;
+    double window_start = 0, window_end = 1e300;
+    /** The last rate, and the extremes over the steps checked so far (up to
+     * last_checked), once have_extremes. */
+    double last_rate = 0, lowest = 0, highest = 0, last_checked = 0;
+    bool   have_extremes = false;
   };
 
   /**
