@@ -39,6 +39,14 @@ namespace Sable
         }
       return -g / g.norm();
     }
+
+    /** A point (x,y) in the plane of a drum from its entry's text. */
+    Point<2>
+    plane_point(const std::string &text, const std::string &entry)
+    {
+      const auto c = parse_doubles(text, 2, entry);
+      return Point<2>(c[0], c[1]);
+    }
   } // namespace
 
   /**
@@ -494,11 +502,9 @@ namespace Sable
     void
     parse_parameters(ParameterHandler &prm) override
     {
-      const auto c =
-        parse_doubles(prm.get("Center"), 2, "Postprocess/Surface angle/Center");
-      center[0] = c[0];
-      center[1] = c[1];
-      radius    = prm.get_double("Radius");
+      center =
+        plane_point(prm.get("Center"), "Postprocess/Surface angle/Center");
+      radius = prm.get_double("Radius");
     }
 
     void
@@ -617,10 +623,8 @@ namespace Sable
     void
     parse_parameters(ParameterHandler &prm) override
     {
-      const auto c =
-        parse_doubles(prm.get("Center"), 2, "Postprocess/Bed rotation/Center");
-      center[0]  = c[0];
-      center[1]  = c[1];
+      center =
+        plane_point(prm.get("Center"), "Postprocess/Bed rotation/Center");
       check_rate = !Utilities::trim(prm.get("Expected rotation rate")).empty();
       if (check_rate)
         expected = parse_doubles(prm.get("Expected rotation rate"),
