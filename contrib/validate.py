@@ -573,12 +573,13 @@ def drum(args):
                      "(mu_s 0.38) in the strain-rate stress form (the face form "
                      "resists the bed's rotation: doc/theory.md, The drum's "
                      "wall). The bed's rotation rate is the column "
-                     "bed_rotation_rate over the last second. The angle is the mean of the fitted surface "
-                     "line over the last second; flatness is the rms distance of "
-                     "the surface cells from it over the window radius. The time "
-                     "step is the prm's (at most 2e-3 s); at the smallest Fr the "
-                     "angle depends on it (doc/theory.md, Time-step dependence of "
-                     "the dry cases).")
+                     "bed_rotation_rate over the last second. The angle is the "
+                     "mean of the fitted surface line over the last second; "
+                     "flatness is the rms distance of the surface cells from it "
+                     "over the window radius. The time step is the prm's (at "
+                     "most 2e-3 s); at the smallest Fr and dt = 5e-4 s the "
+                     "surface avalanches (22.1-26.3 deg in 0.5 s windows at "
+                     "level 0: doc/theory.md, The drum's wall).")
     return rep.write() and ok
 
 
