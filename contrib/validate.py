@@ -505,22 +505,26 @@ def drum(args):
     fig, ax = plt.subplots(figsize=(6, 4))
     ok = True
 
-    def angle(s):
-        t = s["time"]
-        idx = [i for i, x in enumerate(t) if x >= t[-1] - 1.0]
-        return (sum(s["surface_angle"][i] for i in idx) / len(idx),
-                max(s["surface_flatness"][i] for i in idx))
+    def wall_rate(fr):
+        return math.sqrt(fr * G / R)
 
-    def turning(s, omega):
-        # The bed's rotation rate over the last second, in units of the wall's.
+    def last_second(s, column):
         t = s["time"]
-        idx = [i for i, x in enumerate(t) if x >= t[-1] - 1.0]
-        return sum(s["bed_rotation_rate"][i] for i in idx) / len(idx) / omega
+        return [s[column][i] for i, x in enumerate(t) if x >= t[-1] - 1.0]
+
+    def angle(s):
+        a = last_second(s, "surface_angle")
+        return sum(a) / len(a), max(last_second(s, "surface_flatness"))
+
+    def turning(s, fr):
+        # The bed's rotation rate over the last second, in units of the wall's.
+        w = last_second(s, "bed_rotation_rate")
+        return sum(w) / len(w) / wall_rate(fr)
 
     jobs = []
     for level in args.level_list:
         for fr in froude:
-            omega = math.sqrt(fr * G / R)
+            omega = wall_rate(fr)
             # Long enough for the bed to turn past the angle of repose and
             # settle: 1.5 rad of rotation, at least 3 s.
             end = max(3.0, 1.5 / omega)
@@ -556,8 +560,7 @@ def drum(args):
                          "Omega." % (
             level, ", ".join("%.2f" % a for a in angles),
             ", ".join("%g" % fr for fr in froude),
-            ", ".join("%.2f" % turning(results[(level, fr)],
-                                        math.sqrt(fr * G / R))
+            ", ".join("%.2f" % turning(results[(level, fr)], fr)
                       for fr in froude)))
         a2, _ = angle(results[(level, "2g")])
         ok &= rep.add("angle with 2g at Fr = 1e-3 (deg), level %d" % level, a2,

@@ -684,7 +684,7 @@ namespace Sable
       if (!check_rate)
         return;
       const double error = std::abs(last_rate - expected) / std::abs(expected);
-      AssertThrow(error <= tolerance,
+      AssertThrow(within_band(last_rate),
                   ExcMessage(
                     "Bed rotation: the grains turn at " +
                     six_digits(last_rate) + " rad/s at t = " + six_digits(t) +
@@ -704,11 +704,7 @@ namespace Sable
       if (check_rate && have_extremes)
         out << "bed rotation: expected " << six_digits(expected)
             << " rad/s within " << six_digits(100 * tolerance) << "%: "
-            << (std::max(std::abs(lowest - expected),
-                         std::abs(highest - expected)) <=
-                    tolerance * std::abs(expected) ?
-                  "yes" :
-                  "no")
+            << (within_band(lowest) && within_band(highest) ? "yes" : "no")
             << '\n';
     }
 
@@ -719,6 +715,13 @@ namespace Sable
     }
 
   private:
+    /** Whether @p rate lies within the band around the expected rate. */
+    bool
+    within_band(const double rate) const
+    {
+      return std::abs(rate - expected) <= tolerance * std::abs(expected);
+    }
+
     /** The axis, in the plane (x, y). */
     Point<2> center;
     /** Whether an Expected rotation rate is checked, and its band. */
