@@ -24,7 +24,8 @@ namespace Sable
 
   TrilinosWrappers::MPI::Vector
   neighbourhood(const TrilinosWrappers::SparseMatrix &a,
-                const TrilinosWrappers::MPI::Vector  &set)
+                const TrilinosWrappers::MPI::Vector  &set,
+                const bool                            by_pattern)
   {
     const Epetra_CrsMatrix &e = a.trilinos_matrix();
     Epetra_Vector           column_set(e.ColMap());
@@ -46,13 +47,28 @@ namespace Sable
         int    *columns;
         e.ExtractMyRowView(r, n, values, columns);
         for (int j = 0; j < n; ++j)
-          if (values[j] != 0 && column_set[columns[j]] > 0.5)
+          if ((by_pattern || values[j] != 0) && column_set[columns[j]] > 0.5)
             {
               out[r] = 1.;
               break;
             }
       }
     return result;
+  }
+
+
+  bool
+  contains(const TrilinosWrappers::MPI::Vector &superset,
+           const TrilinosWrappers::MPI::Vector &set)
+  {
+    AssertThrow(superset.trilinos_partitioner().SameAs(
+                  set.trilinos_partitioner()),
+                ExcMessage("contains: the vectors have different layouts"));
+    const double *const big = superset.begin(), *const small = set.begin();
+    int outside = 0;
+    for (unsigned int k = 0; k < set.locally_owned_size(); ++k)
+      outside += small[k] > 0.5 && !(big[k] > 0.5);
+    return Utilities::MPI::sum(outside, set.get_mpi_communicator()) == 0;
   }
 
 

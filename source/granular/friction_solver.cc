@@ -64,8 +64,9 @@ namespace Sable
                       Patterns::Integer(1, 1000),
                       "At most this many passes per step over the set of "
                       "faces that slip (dim CG solves each, one in the "
-                      "strain-rate form, with the AMG hierarchy of the "
-                      "first); the passes stop when the set no longer changes "
+                      "strain-rate form, with an AMG hierarchy kept across "
+                      "passes and steps while the solved rows stay); the "
+                      "passes stop when the set no longer changes "
                       "(usually after one pass at rest, a few when a pile "
                       "starts or stops). Where it flows, the slip rates "
                       "converge slowly; what is left carries over to the "
@@ -142,6 +143,7 @@ namespace Sable
         strain_rate.reinit(geometry);
         matrix.reinit(strain_rate.sparsity);
       }
+    clear_cache();
     cell_slip.clear();
     cell_rate.clear();
     face_slip.clear();
@@ -304,6 +306,9 @@ namespace Sable
     // ML's set-up on 2 ranks in tests/checkpoint/collapse_restart.prm, at
     // step 97, is why the copy is always fresh.)
     amg.reset();
+    amg_built_for        = system.builds();
+    amg_fresh_iterations = numbers::invalid_unsigned_int;
+    amg_stale            = false;
     copy_for_preconditioner(system.matrix(), amg_matrix);
     amg = std::make_unique<TrilinosWrappers::PreconditionAMG>();
     TrilinosWrappers::PreconditionAMG::AdditionalData data;
@@ -355,6 +360,23 @@ namespace Sable
 
 
   template <int dim>
+  void
+  FrictionSolver<dim>::restrict_system(
+    const TrilinosWrappers::MPI::Vector &coupled,
+    const unsigned int                   block_size)
+  {
+    // (New rows also when the hierarchy goes anyway: the set may have
+    // shrunk far inside the old one. After a step that ran to the cap, when
+    // the next one starts afresh too, the layer would only cost: none.)
+    if (rows.size() != coupled.size() ||
+        !rows.trilinos_partitioner().SameAs(coupled.trilinos_partitioner()) ||
+        !amg || amg_stale || !contains(rows, coupled))
+      rows = capped ? coupled : neighbourhood(matrix, coupled, true);
+    system.reinit(matrix, rows, coupled, block_size);
+  }
+
+
+  template <int dim>
   unsigned int
   FrictionSolver<dim>::solve(
     TrilinosWrappers::MPI::Vector                    &x,
@@ -396,6 +418,10 @@ namespace Sable
           }
       }
     system.extend(xs, x);
+    if (amg_fresh_iterations == numbers::invalid_unsigned_int)
+      amg_fresh_iterations = control.last_step();
+    step_iterations += control.last_step();
+    ++step_solves;
     return control.last_step();
   }
 
@@ -425,6 +451,21 @@ namespace Sable
       }
     const std::vector<double> wall_bound =
       wall_bounds(geometry, phi, pressure, velocity);
+    // A step starts with a new hierarchy after one whose passes ran to the
+    // cap (the viscosities are still moving far: in the drum's start at
+    // 20480 cells the kept hierarchy cost more CG iterations than set-ups
+    // save) or whose solves needed on average more than twice the
+    // iterations of the hierarchy's fresh solve, plus ten. Within a step it
+    // is only rebuilt when CG fails: a set-up costs a few CG iterations on a
+    // multilevel hierarchy but many on a small system, which ML factorises
+    // (the column collapse's step was 1.4x slower when a slow solve also
+    // rebuilt it).
+    if (capped ||
+        (step_solves > 0 &&
+         amg_fresh_iterations != numbers::invalid_unsigned_int &&
+         step_iterations > step_solves * (2 * amg_fresh_iterations + 10)))
+      amg_stale = true;
+    step_iterations = step_solves = 0;
     if (form == StressForm::face)
       apply_faces(geometry,
                   exchange,
@@ -438,6 +479,7 @@ namespace Sable
     else
       apply_cells(
         geometry, exchange, phi, pressure, wall_bound, dt, velocity, result);
+    capped = result.passes >= max_passes;
     result.linear_iterations =
       Utilities::MPI::max(result.linear_iterations, comm);
     result.wall_time = Utilities::MPI::max(clock.wall_time(), comm);
@@ -573,15 +615,17 @@ namespace Sable
         matrix.compress(VectorOperation::add);
         for (unsigned int d = 0; d < dim; ++d)
           rhs[d].compress(VectorOperation::insert);
-        system.reinit(matrix, coupled, coupled);
+        restrict_system(coupled, 1);
         if (system.size() == 0)
           break;
 
-        // The hierarchy of the first pass preconditions the later ones (the
-        // matrices differ only in the coefficients of the faces that changed
-        // state); it is rebuilt when CG fails with it.
-        bool fresh = pass == 0;
-        if (pass == 0)
+        // A hierarchy preconditions the later passes and steps (the
+        // matrices differ in the coefficients of the faces that changed
+        // state or rate) while the rows stay; it is rebuilt when CG with it
+        // fails, and at the start of a step after a capped or slow one
+        // (apply()).
+        bool fresh = needs_amg();
+        if (fresh)
           build_amg();
         for (unsigned int d = 0; d < dim; ++d)
           {
@@ -590,9 +634,13 @@ namespace Sable
                 x.begin()[cells[c].position] = velocity[c][d];
             x.compress(VectorOperation::insert);
             result.linear_iterations += solve(x, rhs[d], fresh);
+            // (The padding rows solve m v = m v* to CG's tolerance: they
+            // keep v* exactly.)
             for (unsigned int c = 0; c < n; ++c)
               if (cells[c].owned)
-                velocity[c][d] = x.begin()[cells[c].position];
+                velocity[c][d] = coupled.begin()[cells[c].position] > 0.5 ?
+                                   x.begin()[cells[c].position] :
+                                   v_star[c][d];
           }
         exchange.update(velocity);
 
@@ -695,6 +743,7 @@ namespace Sable
     const std::vector<Tensor<1, dim>> v_star(velocity);
     // The centroids of the solved rows, for the AMG's rigid motions.
     std::vector<TrilinosWrappers::MPI::Vector> centroid;
+    unsigned int centroid_of = numbers::invalid_unsigned_int;
 
     for (unsigned int pass = 0; pass < max_passes; ++pass)
       {
@@ -746,12 +795,15 @@ namespace Sable
           }
         matrix.compress(VectorOperation::add);
         rhs.compress(VectorOperation::insert);
-        system.reinit(matrix, coupled, coupled, dim);
+        restrict_system(coupled, dim);
         if (system.size() == 0)
           break;
 
-        if (pass == 0)
+        // The centroids on the system's rows (they also serve a rebuild in
+        // solve() when CG fails).
+        if (centroid_of != system.builds())
           {
+            centroid_of = system.builds();
             centroid.assign(dim, system.vector());
             for (unsigned int d = 0; d < dim; ++d)
               {
@@ -763,19 +815,26 @@ namespace Sable
                 x.compress(VectorOperation::insert);
                 system.restrict(x, centroid[d]);
               }
-            build_amg(&centroid);
           }
-        bool fresh = pass == 0;
+        bool fresh = needs_amg();
+        if (fresh)
+          build_amg(&centroid);
         for (unsigned int c = 0; c < n; ++c)
           if (cells[c].owned)
             for (unsigned int d = 0; d < dim; ++d)
               x.begin()[dim * cells[c].position + d] = velocity[c][d];
         x.compress(VectorOperation::insert);
         result.linear_iterations += solve(x, rhs, fresh, &centroid);
+        // (The padding rows solve m v = m v* to CG's tolerance: they keep v*
+        // exactly.)
         for (unsigned int c = 0; c < n; ++c)
           if (cells[c].owned)
             for (unsigned int d = 0; d < dim; ++d)
-              velocity[c][d] = x.begin()[dim * cells[c].position + d];
+              {
+                const unsigned int k = dim * cells[c].position + d;
+                velocity[c][d] =
+                  coupled.begin()[k] > 0.5 ? x.begin()[k] : v_star[c][d];
+              }
         exchange.update(velocity);
 
         PassChange change{delta};

@@ -390,12 +390,13 @@ namespace Sable
                   (error.empty() ? std::string("a rank failed") : error) +
                   " (the previous checkpoints are intact)."));
     const std::string where = checkpoints->commit(state.step);
-    // The cached AMG hierarchy of the QP is not in the checkpoint: drop it
-    // here too, so that this run and one resumed from here continue from
-    // identical data.
+    // The cached AMG hierarchies of the QP and of friction are not in the
+    // checkpoint: drop them here too, so that this run and one resumed from
+    // here continue from identical data.
     qp_solver->clear_cache();
     if (qp_fallback)
       qp_fallback->clear_cache();
+    friction.clear_cache();
     last_checkpoint_wall = wall_clock.wall_time();
     last_checkpoint_step = state.step;
     pcout << "  checkpoint: " << where << std::endl;

@@ -15,12 +15,22 @@ namespace Sable
 {
   /**
    * The rows of @p set (owned entries, 1 or 0) and the rows that @p a
-   * couples to them by a nonzero entry: one cell layer around a set of
-   * cells, as 1 or 0.
+   * couples to them by a nonzero entry (with @p by_pattern, by any entry of
+   * its pattern, zero or not): one cell layer around a set of cells, as 1
+   * or 0.
    */
   dealii::TrilinosWrappers::MPI::Vector
   neighbourhood(const dealii::TrilinosWrappers::SparseMatrix &a,
-                const dealii::TrilinosWrappers::MPI::Vector  &set);
+                const dealii::TrilinosWrappers::MPI::Vector  &set,
+                const bool by_pattern = false);
+
+  /**
+   * Whether every row of @p set (owned entries, 1 or 0) is also one of
+   * @p superset. Collective.
+   */
+  bool
+  contains(const dealii::TrilinosWrappers::MPI::Vector &superset,
+           const dealii::TrilinosWrappers::MPI::Vector &set);
 
   /**
    * Make @p copy a fresh copy of @p matrix, for a preconditioner built on

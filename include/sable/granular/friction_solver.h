@@ -26,7 +26,7 @@ namespace Sable
   /** What one friction step did, for the statistics. */
   struct FrictionResult
   {
-    /** Stick-slip passes (one AMG set-up and dim CG solves each). */
+    /** Stick-slip passes (dim CG solves each, one in the strain-rate form). */
     unsigned int passes = 0;
     /** CG iterations summed over the components and the passes. */
     unsigned int linear_iterations = 0;
@@ -121,6 +121,21 @@ namespace Sable
     /** The sparsity of the current mesh. */
     void
     reinit(const FiniteVolumeGeometry<dim> &geometry);
+
+    /**
+     * Drop the AMG hierarchy kept between steps (it is not in a
+     * checkpoint: a run and one resumed from its checkpoint then continue
+     * from identical data).
+     */
+    void
+    clear_cache()
+    {
+      amg.reset();
+      amg_stale       = false;
+      capped          = false;
+      step_iterations = step_solves = 0;
+      rows                          = dealii::TrilinosWrappers::MPI::Vector();
+    }
 
     /**
      * Apply friction to @p velocity (owned entries valid on entry, ghosts
@@ -295,15 +310,54 @@ namespace Sable
     StrainRateOperator<dim> strain_rate;
     /** matrix on the cells that friction couples (the others keep v*). */
     RestrictedSystem system;
+    /**
+     * The rows of system: the coupled rows and the rows that the matrix's
+     * pattern couples to them, kept while the coupled rows stay inside
+     * (the extra rows hold only their mass). Rows that stay let the system
+     * refill its values and keep its AMG hierarchy: the loaded cells at a
+     * flowing surface change in most steps, a layer around them rarely.
+     */
+    dealii::TrilinosWrappers::MPI::Vector rows;
+
+    /**
+     * Update rows for @p coupled (a new layer around it when it has left
+     * them, or when the hierarchy is to be rebuilt anyway) and restrict
+     * matrix to them, in blocks of @p block_size rows.
+     */
+    void
+    restrict_system(const dealii::TrilinosWrappers::MPI::Vector &coupled,
+                    const unsigned int                           block_size);
+
     /** The CG vectors on its rows, and system.builds() when they were made. */
     dealii::TrilinosWrappers::MPI::Vector xs, bs;
     unsigned int                          vectors_of = 0;
     /**
-     * The AMG hierarchy of the current step and the matrix it was built on
-     * (declared first, so that it outlives the hierarchy).
+     * The AMG hierarchy and the matrix it was built on (declared first, so
+     * that it outlives the hierarchy). It is kept across passes and steps
+     * while the restricted system keeps its rows (system.builds() equals
+     * amg_built_for), and rebuilt at the start of a step (amg_stale) after
+     * a step that ran its passes to the cap or whose CG solves needed on
+     * average more than twice the iterations of its fresh solve, plus ten.
      */
     dealii::TrilinosWrappers::SparseMatrix                     amg_matrix;
     std::unique_ptr<dealii::TrilinosWrappers::PreconditionAMG> amg;
+    unsigned int amg_built_for        = dealii::numbers::invalid_unsigned_int;
+    unsigned int amg_fresh_iterations = dealii::numbers::invalid_unsigned_int;
+    bool         amg_stale            = false;
+    /** Whether the last apply() ran its passes to max_passes. */
+    bool capped = false;
+    /** The CG iterations and solves of the last apply(). */
+    unsigned int step_iterations = 0, step_solves = 0;
+
+    /**
+     * Whether the hierarchy is to be (re)built for the current restricted
+     * system.
+     */
+    bool
+    needs_amg() const
+    {
+      return !amg || amg_stale || amg_built_for != system.builds();
+    }
     /** Whether each interior and boundary face slipped in the last step
      * (cleared on a new mesh). */
     std::vector<char> face_slip, wall_slip;
