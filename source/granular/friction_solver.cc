@@ -307,7 +307,7 @@ namespace Sable
     // step 97, is why the copy is always fresh.)
     amg.reset();
     amg_built_for        = system.builds();
-    amg_fresh_iterations = numbers::invalid_unsigned_int;
+    amg_fresh_iterations = 0;
     amg_stale            = false;
     copy_for_preconditioner(system.matrix(), amg_matrix);
     amg = std::make_unique<TrilinosWrappers::PreconditionAMG>();
@@ -365,9 +365,10 @@ namespace Sable
     const TrilinosWrappers::MPI::Vector &coupled,
     const unsigned int                   block_size)
   {
-    // (New rows also when the hierarchy goes anyway: the set may have
-    // shrunk far inside the old one. After a step that ran to the cap, when
-    // the next one starts afresh too, the layer would only cost: none.)
+    // New rows also when the hierarchy goes anyway (the set may have shrunk
+    // far inside the old one); after a solve that did not settle, without
+    // the layer: the next solve starts afresh too, and the layer would only
+    // cost.
     if (rows.size() != coupled.size() ||
         !rows.trilinos_partitioner().SameAs(coupled.trilinos_partitioner()) ||
         !amg || amg_stale || !contains(rows, coupled))
@@ -418,8 +419,11 @@ namespace Sable
           }
       }
     system.extend(xs, x);
-    if (amg_fresh_iterations == numbers::invalid_unsigned_int)
-      amg_fresh_iterations = control.last_step();
+    // (The face form's dim solves of a pass all count as fresh: the most of
+    // them is the measure.)
+    if (fresh)
+      amg_fresh_iterations =
+        std::max(amg_fresh_iterations, control.last_step());
     step_iterations += control.last_step();
     ++step_solves;
     return control.last_step();
@@ -451,21 +455,16 @@ namespace Sable
       }
     const std::vector<double> wall_bound =
       wall_bounds(geometry, phi, pressure, velocity);
-    // A step starts with a new hierarchy after one whose passes ran to the
-    // cap (the viscosities are still moving far: in the drum's start at
-    // 20480 cells the kept hierarchy cost more CG iterations than set-ups
-    // save) or whose solves needed on average more than twice the
-    // iterations of the hierarchy's fresh solve, plus ten. Within a step it
-    // is only rebuilt when CG fails: a set-up costs a few CG iterations on a
-    // multilevel hierarchy but many on a small system, which ML factorises
-    // (the column collapse's step was 1.4x slower when a slow solve also
-    // rebuilt it).
+    // A new hierarchy after a friction solve whose passes did not settle
+    // (the viscosities still move far: the kept one costs more CG
+    // iterations than a set-up) or whose CG solves were slow. Never within
+    // a solve but when CG fails: on a small system the set-up is a sparse
+    // factorisation, dearer than many iterations (doc/performance.md).
     if (capped ||
-        (step_solves > 0 &&
-         amg_fresh_iterations != numbers::invalid_unsigned_int &&
-         step_iterations > step_solves * (2 * amg_fresh_iterations + 10)))
+        step_iterations > step_solves * (2 * amg_fresh_iterations + 10))
       amg_stale = true;
     step_iterations = step_solves = 0;
+    settled_passes                = false;
     if (form == StressForm::face)
       apply_faces(geometry,
                   exchange,
@@ -479,7 +478,7 @@ namespace Sable
     else
       apply_cells(
         geometry, exchange, phi, pressure, wall_bound, dt, velocity, result);
-    capped = result.passes >= max_passes;
+    capped = !settled_passes;
     result.linear_iterations =
       Utilities::MPI::max(result.linear_iterations, comm);
     result.wall_time = Utilities::MPI::max(clock.wall_time(), comm);
@@ -538,7 +537,8 @@ namespace Sable
       };
 
     // Only the cells that a face or wall with friction touches are solved
-    // for: the others keep v* (their row is their mass alone), and the
+    // for (with a padding layer, restrict_system()): the others keep v*
+    // (their row is their mass alone), and the
     // system of the rest is spread evenly over the ranks, so that an empty
     // half of a drum costs nothing here.
     TrilinosWrappers::MPI::Vector x(geometry.owned_dofs, comm), rhs[dim],
@@ -605,19 +605,25 @@ namespace Sable
             diag[f.a] += k;
             force[f.a] += k * (vw + (rel * f.normal) * f.normal);
           }
+        // (The rows not coupled get b = 0: as padding rows of the system
+        // they then neither enter CG's tolerance, |b|, nor need iterations.)
         for (unsigned int c = 0; c < n; ++c)
           if (cells[c].owned)
             {
               matrix.add(cells[c].dof, cells[c].dof, diag[c]);
+              const bool solved = coupled.begin()[cells[c].position] > 0.5;
               for (unsigned int d = 0; d < dim; ++d)
-                rhs[d].begin()[cells[c].position] = force[c][d];
+                rhs[d].begin()[cells[c].position] = solved ? force[c][d] : 0.;
             }
         matrix.compress(VectorOperation::add);
         for (unsigned int d = 0; d < dim; ++d)
           rhs[d].compress(VectorOperation::insert);
         restrict_system(coupled, 1);
         if (system.size() == 0)
-          break;
+          {
+            settled_passes = true;
+            break;
+          }
 
         // A hierarchy preconditions the later passes and steps (the
         // matrices differ in the coefficients of the faces that changed
@@ -631,11 +637,13 @@ namespace Sable
           {
             for (unsigned int c = 0; c < n; ++c)
               if (cells[c].owned)
-                x.begin()[cells[c].position] = velocity[c][d];
+                x.begin()[cells[c].position] =
+                  coupled.begin()[cells[c].position] > 0.5 ? velocity[c][d] :
+                                                             0.;
             x.compress(VectorOperation::insert);
             result.linear_iterations += solve(x, rhs[d], fresh);
-            // (The padding rows solve m v = m v* to CG's tolerance: they
-            // keep v* exactly.)
+            // (The padding rows solve m v = 0, to CG's tolerance: the cells
+            // not coupled keep v*.)
             for (unsigned int c = 0; c < n; ++c)
               if (cells[c].owned)
                 velocity[c][d] = coupled.begin()[cells[c].position] > 0.5 ?
@@ -659,7 +667,10 @@ namespace Sable
                             cells[f.a].owned || cells[f.b].owned);
             }
         if (settled(geometry, wall_bound, velocity, change, result))
-          break;
+          {
+            settled_passes = true;
+            break;
+          }
       }
   }
 
@@ -713,7 +724,8 @@ namespace Sable
 
     // The rows solved for: the stencils of the loaded cells (also ghost
     // members, marked by this rank for their owner) and the cells at a
-    // wall with friction; the others keep v*.
+    // wall with friction (and a padding layer, restrict_system()); the
+    // others keep v*.
     TrilinosWrappers::MPI::Vector x(strain_rate.owned, comm),
       rhs(strain_rate.owned, comm), coupled(strain_rate.owned, comm);
     {
@@ -758,7 +770,10 @@ namespace Sable
                 {
                   const auto r = Operator::row(cells[c].dof, d);
                   matrix.add(r, r, m);
-                  rhs.begin()[dim * cells[c].position + d] = m * v_star[c][d];
+                  // (b = 0 on the rows not coupled, as in the face form.)
+                  const unsigned int k = dim * cells[c].position + d;
+                  rhs.begin()[k] =
+                    coupled.begin()[k] > 0.5 ? m * v_star[c][d] : 0.;
                 }
               // Kacanov: the viscosity of the last pass's rate, so that
               // the stress is mu p_s along the new strain rate where the
@@ -797,7 +812,10 @@ namespace Sable
         rhs.compress(VectorOperation::insert);
         restrict_system(coupled, dim);
         if (system.size() == 0)
-          break;
+          {
+            settled_passes = true;
+            break;
+          }
 
         // The centroids on the system's rows (they also serve a rebuild in
         // solve() when CG fails).
@@ -822,11 +840,14 @@ namespace Sable
         for (unsigned int c = 0; c < n; ++c)
           if (cells[c].owned)
             for (unsigned int d = 0; d < dim; ++d)
-              x.begin()[dim * cells[c].position + d] = velocity[c][d];
+              {
+                const unsigned int k = dim * cells[c].position + d;
+                x.begin()[k] = coupled.begin()[k] > 0.5 ? velocity[c][d] : 0.;
+              }
         x.compress(VectorOperation::insert);
         result.linear_iterations += solve(x, rhs, fresh, &centroid);
-        // (The padding rows solve m v = m v* to CG's tolerance: they keep v*
-        // exactly.)
+        // (The padding rows solve m v = 0, to CG's tolerance: the cells not
+        // coupled keep v*.)
         for (unsigned int c = 0; c < n; ++c)
           if (cells[c].owned)
             for (unsigned int d = 0; d < dim; ++d)
@@ -848,7 +869,10 @@ namespace Sable
                                       cell_rate[c]);
             }
         if (settled(geometry, wall_bound, velocity, change, result))
-          break;
+          {
+            settled_passes = true;
+            break;
+          }
       }
   }
 

@@ -841,6 +841,8 @@ namespace Sable
                 Archive            archive(in);
                 friction.serialize(archive);
               }
+              // (Nor what the failed attempt left in friction's cache.)
+              friction.clear_cache();
               if (!failure.retry || step_retries >= run_parameters.max_retries)
                 give_up(std::string(failure.what()) +
                         (failure.retry ?

@@ -16,8 +16,8 @@ namespace Sable
   /**
    * The rows of @p set (owned entries, 1 or 0) and the rows that @p a
    * couples to them by a nonzero entry (with @p by_pattern, by any entry of
-   * its pattern, zero or not): one cell layer around a set of cells, as 1
-   * or 0.
+   * its pattern, zero or not): one layer of the matrix's graph around a
+   * set (one cell layer for a face stencil), as 1 or 0.
    */
   dealii::TrilinosWrappers::MPI::Vector
   neighbourhood(const dealii::TrilinosWrappers::SparseMatrix &a,

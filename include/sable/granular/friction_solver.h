@@ -123,9 +123,10 @@ namespace Sable
     reinit(const FiniteVolumeGeometry<dim> &geometry);
 
     /**
-     * Drop the AMG hierarchy kept between steps (it is not in a
-     * checkpoint: a run and one resumed from its checkpoint then continue
-     * from identical data).
+     * Drop the AMG hierarchy kept between steps, its rows and what decides
+     * its rebuild (none is in a checkpoint: a run and one resumed from its
+     * checkpoint then continue from identical data); the stick-slip warm
+     * start stays.
      */
     void
     clear_cache()
@@ -249,8 +250,8 @@ namespace Sable
     /**
      * CG on the restricted system from @p x (kept rows of a full vector)
      * for right-hand side @p rhs; a failure with a hierarchy of an earlier
-     * pass (@p fresh false) rebuilds it, build_amg(@p centroid), and tries
-     * again. Returns the iterations.
+     * pass or step (@p fresh false) rebuilds it, build_amg(@p centroid), and
+     * tries again. Returns the iterations.
      */
     unsigned int
     solve(dealii::TrilinosWrappers::MPI::Vector                    &x,
@@ -312,10 +313,12 @@ namespace Sable
     RestrictedSystem system;
     /**
      * The rows of system: the coupled rows and the rows that the matrix's
-     * pattern couples to them, kept while the coupled rows stay inside
-     * (the extra rows hold only their mass). Rows that stay let the system
-     * refill its values and keep its AMG hierarchy: the loaded cells at a
-     * flowing surface change in most steps, a layer around them rarely.
+     * pattern couples to them (the extra rows hold only their mass, with
+     * b = 0), kept while the coupled rows stay inside; replaced when the
+     * hierarchy is rebuilt, by the coupled rows alone after a solve that
+     * did not settle. Rows that stay let the system refill its values and
+     * keep its AMG hierarchy: the loaded cells at a flowing surface change
+     * in most steps, a layer around them rarely.
      */
     dealii::TrilinosWrappers::MPI::Vector rows;
 
@@ -333,19 +336,23 @@ namespace Sable
     unsigned int                          vectors_of = 0;
     /**
      * The AMG hierarchy and the matrix it was built on (declared first, so
-     * that it outlives the hierarchy). It is kept across passes and steps
-     * while the restricted system keeps its rows (system.builds() equals
-     * amg_built_for), and rebuilt at the start of a step (amg_stale) after
-     * a step that ran its passes to the cap or whose CG solves needed on
-     * average more than twice the iterations of its fresh solve, plus ten.
+     * that it outlives the hierarchy). It is kept across passes and
+     * friction solves (steps, coupling passes) while the restricted system
+     * keeps its rows (system.builds() equals amg_built_for), and rebuilt at
+     * the start of a solve (amg_stale) after one whose passes did not
+     * settle or whose CG solves needed on average more than
+     * 2 amg_fresh_iterations + 10.
      */
     dealii::TrilinosWrappers::SparseMatrix                     amg_matrix;
     std::unique_ptr<dealii::TrilinosWrappers::PreconditionAMG> amg;
-    unsigned int amg_built_for        = dealii::numbers::invalid_unsigned_int;
-    unsigned int amg_fresh_iterations = dealii::numbers::invalid_unsigned_int;
+    unsigned int amg_built_for = dealii::numbers::invalid_unsigned_int;
+    /** The most CG iterations of a solve in the pass that built it. */
+    unsigned int amg_fresh_iterations = 0;
     bool         amg_stale            = false;
-    /** Whether the last apply() ran its passes to max_passes. */
+    /** Whether the passes of the last apply() ended without settling. */
     bool capped = false;
+    /** Whether the passes of the current apply() settled. */
+    bool settled_passes = false;
     /** The CG iterations and solves of the last apply(). */
     unsigned int step_iterations = 0, step_solves = 0;
 
