@@ -26,6 +26,14 @@ sable_script_test(restart_friction_impulse.mpirun=2 restart.sh ${_collapse} 2
   kill-in-write exact --set "Transport/Friction coupling=impulse in predictor"
   --set "Transport/Maximum coupling passes=2"
   --set "Transport/Coupling tolerance=0")
+# Friction's AMG hierarchy is kept across steps but not saved (both runs drop
+# it at a checkpoint): with the strain-rate form and refinement steps that
+# miss the checkpoints, so that a hierarchy lives across one, the resumed run
+# is identical too (without the drop in the writing run the statistics
+# differ).
+sable_script_test(restart_strain_rate restart.sh ${_collapse} 1
+  kill-in-write exact --set "Friction/Stress form=strain rate"
+  --set "Mesh refinement/Time steps between refinement=7")
 sable_script_test(restart_other_ranks restart.sh ${_collapse} 2 other-ranks)
 sable_script_test(restart_wall_time restart.sh ${_collapse} 1 wall-time)
 sable_script_test(fault_nan_once faults.sh ${_packing} nan-once)
