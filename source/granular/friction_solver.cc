@@ -361,9 +361,7 @@ namespace Sable
 
   template <int dim>
   void
-  FrictionSolver<dim>::restrict_system(
-    const TrilinosWrappers::MPI::Vector &coupled,
-    const unsigned int                   block_size)
+  FrictionSolver<dim>::update_rows(const TrilinosWrappers::MPI::Vector &coupled)
   {
     // New rows also when the hierarchy goes anyway (the set may have shrunk
     // far inside the old one); after a solve that did not settle, without
@@ -373,7 +371,6 @@ namespace Sable
         !rows.trilinos_partitioner().SameAs(coupled.trilinos_partitioner()) ||
         !amg || amg_stale || !contains(rows, coupled))
       rows = capped ? coupled : neighbourhood(matrix, coupled, true);
-    system.reinit(matrix, rows, coupled, block_size);
   }
 
 
@@ -537,7 +534,7 @@ namespace Sable
       };
 
     // Only the cells that a face or wall with friction touches are solved
-    // for (with a padding layer, restrict_system()): the others keep v*
+    // for (with a padding layer, update_rows()): the others keep v*
     // (their row is their mass alone), and the
     // system of the rest is spread evenly over the ranks, so that an empty
     // half of a drum costs nothing here.
@@ -560,6 +557,8 @@ namespace Sable
           mark[cells[c].position] = 1.;
       coupled.compress(VectorOperation::insert);
     }
+    // (coupled is fixed for the passes, and so are the rows.)
+    update_rows(coupled);
     const std::vector<Tensor<1, dim>> v_star(velocity);
 
     for (unsigned int pass = 0; pass < max_passes; ++pass)
@@ -618,7 +617,7 @@ namespace Sable
         matrix.compress(VectorOperation::add);
         for (unsigned int d = 0; d < dim; ++d)
           rhs[d].compress(VectorOperation::insert);
-        restrict_system(coupled, 1);
+        system.reinit(matrix, rows, coupled);
         if (system.size() == 0)
           {
             settled_passes = true;
@@ -724,7 +723,7 @@ namespace Sable
 
     // The rows solved for: the stencils of the loaded cells (also ghost
     // members, marked by this rank for their owner) and the cells at a
-    // wall with friction (and a padding layer, restrict_system()); the
+    // wall with friction (and a padding layer, update_rows()); the
     // others keep v*.
     TrilinosWrappers::MPI::Vector x(strain_rate.owned, comm),
       rhs(strain_rate.owned, comm), coupled(strain_rate.owned, comm);
@@ -752,6 +751,8 @@ namespace Sable
               marks.begin()[dim * cells[c].position + d] > 0.5 ? 1. : 0.;
       coupled.compress(VectorOperation::insert);
     }
+    // (coupled is fixed for the passes, and so are the rows.)
+    update_rows(coupled);
     const std::vector<Tensor<1, dim>> v_star(velocity);
     // The centroids of the solved rows, for the AMG's rigid motions.
     std::vector<TrilinosWrappers::MPI::Vector> centroid;
@@ -810,7 +811,7 @@ namespace Sable
           }
         matrix.compress(VectorOperation::add);
         rhs.compress(VectorOperation::insert);
-        restrict_system(coupled, dim);
+        system.reinit(matrix, rows, coupled, dim);
         if (system.size() == 0)
           {
             settled_passes = true;

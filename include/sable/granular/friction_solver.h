@@ -323,13 +323,12 @@ namespace Sable
     dealii::TrilinosWrappers::MPI::Vector rows;
 
     /**
-     * Update rows for @p coupled (a new layer around it when it has left
-     * them, or when the hierarchy is to be rebuilt anyway) and restrict
-     * matrix to them, in blocks of @p block_size rows.
+     * Update rows for @p coupled, once per apply() (a new layer around it
+     * when it has left them, or when the hierarchy is to be rebuilt
+     * anyway). Collective.
      */
     void
-    restrict_system(const dealii::TrilinosWrappers::MPI::Vector &coupled,
-                    const unsigned int                           block_size);
+    update_rows(const dealii::TrilinosWrappers::MPI::Vector &coupled);
 
     /** The CG vectors on its rows, and system.builds() when they were made. */
     dealii::TrilinosWrappers::MPI::Vector xs, bs;
