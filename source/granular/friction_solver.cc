@@ -705,6 +705,8 @@ namespace Sable
     for (unsigned int c = 0; c < n; ++c)
       member[c] = phi[c] > holding;
     strain_rate.update_stencils(geometry, member);
+    // (The local matrices and their places in the matrix, for all passes.)
+    strain_rate.prepare_assembly(geometry, alpha, matrix);
 
     // The bound mu p_s of every loaded cell, mu at its rate (|tau| =
     // sqrt(tau : tau / 2) <= mu p_s, a rate sqrt(2 D' : D')).
@@ -780,12 +782,8 @@ namespace Sable
               // the stress is mu p_s along the new strain rate where the
               // cell slips, and stiff (rate below 2 delta) where it sticks.
               if (bound[c] > 0)
-                strain_rate.add_cell(geometry,
-                                     c,
-                                     bound[c] /
-                                       lagged_rate(cell_slip[c], cell_rate[c]),
-                                     alpha,
-                                     matrix);
+                strain_rate.add_prepared_cell(
+                  c, bound[c] / lagged_rate(cell_slip[c], cell_rate[c]), matrix);
             }
         // Walls: k (I - n n) on the tangential slip, exactly (the
         // projection owns the normal velocity).

@@ -1,6 +1,8 @@
 #include <deal.II/base/symmetric_tensor.h>
 #include <deal.II/lac/full_matrix.h>
 
+#include <Epetra_CrsMatrix.h>
+
 #include <sable/granular/strain_rate_operator.h>
 
 #include <algorithm>
@@ -168,17 +170,15 @@ namespace Sable
 
   template <int dim>
   void
-  StrainRateOperator<dim>::add_cell(
-    const FiniteVolumeGeometry<dim> &geometry,
-    const unsigned int               c,
-    const double                     eta,
-    const double                     alpha,
-    TrilinosWrappers::SparseMatrix  &matrix) const
+  StrainRateOperator<dim>::local_hessian(
+    const FiniteVolumeGeometry<dim>      &geometry,
+    const unsigned int                    c,
+    const double                          alpha,
+    FullMatrix<double>                   &hessian,
+    std::vector<types::global_dof_index> &indices) const
   {
     const auto        &cells = geometry.cells;
     const unsigned int first = start[c], m = start[c + 1] - start[c];
-    if (m == 0)
-      return;
     // T[k dim + p] = dev sym (e_p (x) g_k): what unit velocity p of member
     // k contributes to D'.
     std::vector<Tensor<2, dim>> T(m * dim);
@@ -210,9 +210,8 @@ namespace Sable
           for (unsigned int l = 0; l < m; ++l)
             S(k, l) += w * beta[k] * beta[l];
       }
-    const double                         scale = 2 * cells[c].volume * eta;
-    FullMatrix<double>                   local(m * dim, m * dim);
-    std::vector<types::global_dof_index> indices(m * dim);
+    hessian.reinit(m * dim, m * dim);
+    indices.resize(m * dim);
     for (unsigned int k = 0; k < m; ++k)
       for (unsigned int p = 0; p < dim; ++p)
         {
@@ -222,11 +221,128 @@ namespace Sable
             for (unsigned int q = 0; q < dim; ++q)
               {
                 const unsigned int j = l * dim + q;
-                local(i, j)          = scale * (scalar_product(T[i], T[j]) +
-                                       (p == q ? alpha * S(k, l) : 0.));
+                hessian(i, j)        = scalar_product(T[i], T[j]) +
+                                (p == q ? alpha * S(k, l) : 0.);
               }
         }
+  }
+
+
+  template <int dim>
+  void
+  StrainRateOperator<dim>::add_cell(
+    const FiniteVolumeGeometry<dim> &geometry,
+    const unsigned int               c,
+    const double                     eta,
+    const double                     alpha,
+    TrilinosWrappers::SparseMatrix  &matrix) const
+  {
+    if (!has_gradient(c))
+      return;
+    FullMatrix<double>                   local;
+    std::vector<types::global_dof_index> indices;
+    local_hessian(geometry, c, alpha, local, indices);
+    local *= 2 * geometry.cells[c].volume * eta;
     matrix.add(indices, local);
+  }
+
+
+  template <int dim>
+  void
+  StrainRateOperator<dim>::prepare_assembly(
+    const FiniteVolumeGeometry<dim>      &geometry,
+    const double                          alpha,
+    const TrilinosWrappers::SparseMatrix &matrix)
+  {
+    const auto             &cells = geometry.cells;
+    const Epetra_CrsMatrix &e     = matrix.trilinos_matrix();
+    AssertThrow(e.Filled() && e.StorageOptimized(),
+                ExcMessage("StrainRateOperator::prepare_assembly: the matrix "
+                           "must be compressed"));
+    prepared_values = e.NumMyNonzeros() > 0 ? e[0] : nullptr;
+    hessian_start.assign(cells.size() + 1, 0);
+    hessians.clear();
+    slots.clear();
+    stencil_rows.clear();
+    twice_volume.assign(cells.size(), 0.);
+    FullMatrix<double>                   local;
+    std::vector<types::global_dof_index> indices;
+    for (unsigned int c = 0; c < cells.size(); ++c)
+      {
+        hessian_start[c] = hessians.size();
+        if (!has_gradient(c))
+          continue;
+        local_hessian(geometry, c, alpha, local, indices);
+        twice_volume[c]    = 2 * cells[c].volume;
+        const unsigned int k = indices.size();
+        stencil_rows.insert(stencil_rows.end(), indices.begin(), indices.end());
+        for (unsigned int i = 0; i < k; ++i)
+          {
+            const int r = e.LRID(static_cast<int>(indices[i]));
+            int       n = 0;
+            double   *values;
+            int      *columns;
+            if (r >= 0)
+              e.ExtractMyRowView(r, n, values, columns);
+            for (unsigned int j = 0; j < k; ++j)
+              {
+                hessians.push_back(local(i, j));
+                if (r < 0)
+                  {
+                    slots.push_back(-1);
+                    continue;
+                  }
+                // The row's columns are sorted by local index only on
+                // some maps: search it.
+                const int l = e.LCID(static_cast<int>(indices[j]));
+                const int *at = std::find(columns, columns + n, l);
+                AssertThrow(l >= 0 && at != columns + n,
+                            ExcMessage("StrainRateOperator: a stencil entry "
+                                       "outside the matrix's pattern"));
+                slots.push_back(static_cast<int>(values - prepared_values) +
+                                static_cast<int>(at - columns));
+              }
+          }
+      }
+    hessian_start[cells.size()] = hessians.size();
+  }
+
+
+  template <int dim>
+  void
+  StrainRateOperator<dim>::add_prepared_cell(
+    const unsigned int              c,
+    const double                    eta,
+    TrilinosWrappers::SparseMatrix &matrix) const
+  {
+    if (!has_gradient(c))
+      return;
+    Epetra_CrsMatrix &e =
+      const_cast<Epetra_CrsMatrix &>(matrix.trilinos_matrix());
+    double *values = e.NumMyNonzeros() > 0 ? e[0] : nullptr;
+    Assert(values == prepared_values, ExcInternalError());
+    const unsigned int first = hessian_start[c];
+    const unsigned int k     = dim * (start[c + 1] - start[c]);
+    const auto        *rows  = stencil_rows.data() + dim * start[c];
+    // (The factor as add_cell() forms it, so that the values agree to the
+    // last bit.)
+    const double        scale = twice_volume[c] * eta;
+    std::vector<double> ghost_row;
+    for (unsigned int i = 0; i < k; ++i)
+      {
+        const double *h = hessians.data() + first + i * k;
+        const int    *s = slots.data() + first + i * k;
+        if (s[0] >= 0)
+          for (unsigned int j = 0; j < k; ++j)
+            values[s[j]] += scale * h[j];
+        else
+          {
+            ghost_row.resize(k);
+            for (unsigned int j = 0; j < k; ++j)
+              ghost_row[j] = scale * h[j];
+            matrix.add(rows[i], k, rows, ghost_row.data(), false, false);
+          }
+      }
   }
 
 

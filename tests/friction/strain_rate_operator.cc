@@ -6,7 +6,9 @@
 // - it does not resist the motions that carry no deviatoric strain rate: the
 //   translations, the rigid rotation and the uniform dilation (M v = 0);
 // - on a linear field v.Mv (twice its energy) is the exact
-//   sum_c 2 V_c eta_c D':D' (the fit's residual vanishes there).
+//   sum_c 2 V_c eta_c D':D' (the fit's residual vanishes there);
+// - the prepared assembly of the friction passes gives add_cell()'s matrix
+//   to the bit.
 // (The meshes and the hash are those of the solid-pressure tests.)
 #include <sable/granular/strain_rate_operator.h>
 
@@ -104,6 +106,22 @@ namespace
     matrix.compress(VectorOperation::add);
     const double norm = matrix.frobenius_norm();
 
+    // The same matrix from the prepared local matrices (the friction
+    // passes' path), assembled twice into one matrix as in two passes: equal
+    // to the bit, ghost rows included.
+    TrilinosWrappers::SparseMatrix prepared(op.sparsity);
+    op.prepare_assembly(geometry, 0.5, prepared);
+    for (unsigned int pass = 0; pass < 2; ++pass)
+      {
+        prepared = 0;
+        for (unsigned int c = 0; c < cells.size(); ++c)
+          if (cells[c].owned)
+            op.add_prepared_cell(c, (pass + 1) * eta[c] / 2, prepared);
+        prepared.compress(VectorOperation::add);
+      }
+    prepared.add(-1., matrix);
+    const double prepared_difference = prepared.frobenius_norm();
+
     TrilinosWrappers::MPI::Vector x(op.owned, MPI_COMM_WORLD), y(x), Mx(x),
       My(x);
     double worst_asym = 0, worst_neg = 0;
@@ -168,7 +186,7 @@ namespace
 
     const bool exact = worst_exact < 1e-12, sym = worst_asym < 1e-14,
                psd = worst_neg < 1e-14, kernel = worst_kernel < 1e-13,
-               energy = energy_error < 1e-12;
+               energy = energy_error < 1e-12, same = prepared_difference == 0;
     out << (disc ? "disc" : "box with hanging nodes") << ": cells "
         << owned_cells << ", with a gradient " << with << '\n'
         << "  strain rate of 5 linear fields exact within 1e-12: "
@@ -181,14 +199,19 @@ namespace
            "dilation: "
         << (kernel ? "yes" : "no") << '\n'
         << "  pure shear: v.Mv = sum 2 V eta D':D' within 1e-12: "
-        << (energy ? "yes" : "no") << '\n';
-    AssertThrow(exact && sym && psd && kernel && energy && with == owned_cells,
+        << (energy ? "yes" : "no") << '\n'
+        << "  prepared assembly equal to add_cell() to the bit: "
+        << (same ? "yes" : "no") << '\n';
+    AssertThrow(exact && sym && psd && kernel && energy && same &&
+                  with == owned_cells,
                 ExcMessage("strain-rate operator: strain-rate error " +
                            std::to_string(worst_exact) + ", asymmetry " +
                            std::to_string(worst_asym) + ", negativity " +
                            std::to_string(worst_neg) + ", kernel " +
                            std::to_string(worst_kernel) + ", energy error " +
-                           std::to_string(energy_error) + ", cells " +
+                           std::to_string(energy_error) +
+                           ", prepared assembly off by " +
+                           std::to_string(prepared_difference) + ", cells " +
                            std::to_string(with) + " of " +
                            std::to_string(owned_cells) + " with a gradient"));
   }

@@ -4,6 +4,7 @@
 #include <deal.II/base/array_view.h>
 #include <deal.II/base/index_set.h>
 #include <deal.II/base/tensor.h>
+#include <deal.II/lac/full_matrix.h>
 #include <deal.II/lac/trilinos_sparse_matrix.h>
 #include <deal.II/lac/trilinos_sparsity_pattern.h>
 #include <deal.II/lac/trilinos_vector.h>
@@ -97,6 +98,33 @@ namespace Sable
              const double                            alpha,
              dealii::TrilinosWrappers::SparseMatrix &matrix) const;
 
+    /**
+     * Prepare add_prepared_cell() for @p matrix (built on sparsity() and
+     * compressed): the Hessian of every stencil's energy per unit
+     * viscosity (what add_cell() computes), and where each of its entries
+     * sits in the matrix's storage. Call after update_stencils(); valid
+     * until the next update_stencils() or a reinit of @p matrix. The
+     * stencils depend on the mesh and on which cells carry grains, not on
+     * the viscosities, so one preparation serves all the passes of a
+     * friction solve.
+     */
+    void
+    prepare_assembly(const FiniteVolumeGeometry<dim>              &geometry,
+                     const double                                  alpha,
+                     const dealii::TrilinosWrappers::SparseMatrix &matrix);
+
+    /**
+     * Add the Hessian of owned cell @p c's energy with viscosity @p eta
+     * into @p matrix, the one prepare_assembly() was given: the same values
+     * as add_cell() with that preparation's alpha, in the same order, but
+     * written into the matrix's storage directly (its rows on other ranks
+     * through SparseMatrix::add()).
+     */
+    void
+    add_prepared_cell(const unsigned int                      c,
+                      const double                            eta,
+                      dealii::TrilinosWrappers::SparseMatrix &matrix) const;
+
     /** The global row of component @p d of the cell with dof @p dof. */
     static dealii::types::global_dof_index
     row(const dealii::types::global_dof_index dof, const unsigned int d)
@@ -120,6 +148,32 @@ namespace Sable
      */
     std::vector<unsigned int>           start, members;
     std::vector<dealii::Tensor<1, dim>> offsets, weights;
+
+    /**
+     * The Hessian of cell @p c's energy per unit viscosity and volume,
+     * without the factor 2 V_c (row-major, m dim x m dim for m members),
+     * and the global rows of its members' components.
+     */
+    void
+    local_hessian(const FiniteVolumeGeometry<dim>               &geometry,
+                  const unsigned int                             c,
+                  const double                                   alpha,
+                  dealii::FullMatrix<double>                    &hessian,
+                  std::vector<dealii::types::global_dof_index> &indices) const;
+
+    /**
+     * What prepare_assembly() keeps, per stencil (CSR over the local
+     * cells): the local Hessians (row-major), the position of each entry
+     * in the matrix's values (-1 in a row owned by another rank), the
+     * stencils' global rows, and 2 V_c.
+     */
+    std::vector<unsigned int>                    hessian_start;
+    std::vector<double>                          hessians;
+    std::vector<int>                             slots;
+    std::vector<dealii::types::global_dof_index> stencil_rows;
+    std::vector<double>                          twice_volume;
+    /** The storage prepare_assembly() found (to catch a stale one). */
+    const double *prepared_values = nullptr;
   };
 } // namespace Sable
 
