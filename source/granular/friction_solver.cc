@@ -705,8 +705,6 @@ namespace Sable
     for (unsigned int c = 0; c < n; ++c)
       member[c] = phi[c] > holding;
     strain_rate.update_stencils(geometry, member);
-    // (The local matrices and their places in the matrix, for all passes.)
-    strain_rate.prepare_assembly(geometry, alpha, matrix);
 
     // The bound mu p_s of every loaded cell, mu at its rate (|tau| =
     // sqrt(tau : tau / 2) <= mu p_s, a rate sqrt(2 D' : D')).
@@ -722,6 +720,15 @@ namespace Sable
                                         run.grain_diameter) *
                      pressure[c];
         }
+
+    // The local matrices of the loaded cells and their places in the
+    // matrix, for all passes.
+    {
+      std::vector<char> loaded(n, 0);
+      for (unsigned int c = 0; c < n; ++c)
+        loaded[c] = bound[c] > 0;
+      strain_rate.prepare_assembly(geometry, alpha, matrix, loaded);
+    }
 
     // The rows solved for: the stencils of the loaded cells (also ghost
     // members, marked by this rank for their owner) and the cells at a

@@ -252,33 +252,38 @@ namespace Sable
   StrainRateOperator<dim>::prepare_assembly(
     const FiniteVolumeGeometry<dim>      &geometry,
     const double                          alpha,
-    const TrilinosWrappers::SparseMatrix &matrix)
+    const TrilinosWrappers::SparseMatrix &matrix,
+    const std::vector<char>              &assembled)
   {
+    using Index                   = TrilinosWrappers::types::int_type;
     const auto             &cells = geometry.cells;
     const Epetra_CrsMatrix &e     = matrix.trilinos_matrix();
     AssertThrow(e.Filled() && e.StorageOptimized(),
                 ExcMessage("StrainRateOperator::prepare_assembly: the matrix "
                            "must be compressed"));
-    prepared_values = e.NumMyNonzeros() > 0 ? e[0] : nullptr;
+    prepared_nonzeros = e.NumMyNonzeros();
+    prepared_values   = prepared_nonzeros > 0 ? e[0] : nullptr;
     hessian_start.assign(cells.size() + 1, 0);
     hessians.clear();
     slots.clear();
-    stencil_rows.clear();
+    stencil_rows.assign(dim * members.size(), 0);
     twice_volume.assign(cells.size(), 0.);
     FullMatrix<double>                   local;
     std::vector<types::global_dof_index> indices;
     for (unsigned int c = 0; c < cells.size(); ++c)
       {
         hessian_start[c] = hessians.size();
-        if (!has_gradient(c))
+        if (!has_gradient(c) || !assembled[c])
           continue;
         local_hessian(geometry, c, alpha, local, indices);
-        twice_volume[c]    = 2 * cells[c].volume;
+        twice_volume[c]      = 2 * cells[c].volume;
         const unsigned int k = indices.size();
-        stencil_rows.insert(stencil_rows.end(), indices.begin(), indices.end());
+        std::copy(indices.begin(),
+                  indices.end(),
+                  stencil_rows.begin() + dim * start[c]);
         for (unsigned int i = 0; i < k; ++i)
           {
-            const int r = e.LRID(static_cast<int>(indices[i]));
+            const int r = e.LRID(static_cast<Index>(indices[i]));
             int       n = 0;
             double   *values;
             int      *columns;
@@ -292,11 +297,10 @@ namespace Sable
                     slots.push_back(-1);
                     continue;
                   }
-                // The row's columns are sorted by local index only on
-                // some maps: search it.
-                const int l = e.LCID(static_cast<int>(indices[j]));
-                const int *at = std::find(columns, columns + n, l);
-                AssertThrow(l >= 0 && at != columns + n,
+                // (FillComplete sorts a row by local column index.)
+                const int  l  = e.LCID(static_cast<Index>(indices[j]));
+                const int *at = std::lower_bound(columns, columns + n, l);
+                AssertThrow(l >= 0 && at != columns + n && *at == l,
                             ExcMessage("StrainRateOperator: a stencil entry "
                                        "outside the matrix's pattern"));
                 slots.push_back(static_cast<int>(values - prepared_values) +
@@ -320,14 +324,18 @@ namespace Sable
     Epetra_CrsMatrix &e =
       const_cast<Epetra_CrsMatrix &>(matrix.trilinos_matrix());
     double *values = e.NumMyNonzeros() > 0 ? e[0] : nullptr;
-    Assert(values == prepared_values, ExcInternalError());
-    const unsigned int first = hessian_start[c];
+    const std::size_t  first = hessian_start[c];
     const unsigned int k     = dim * (start[c + 1] - start[c]);
-    const auto        *rows  = stencil_rows.data() + dim * start[c];
+    AssertThrow(values == prepared_values &&
+                  e.NumMyNonzeros() == prepared_nonzeros &&
+                  hessian_start[c + 1] - first == std::size_t(k) * k,
+                ExcMessage("StrainRateOperator::add_prepared_cell: cell " +
+                           std::to_string(c) +
+                           " was not prepared for this matrix"));
+    const auto *rows = stencil_rows.data() + dim * start[c];
     // (The factor as add_cell() forms it, so that the values agree to the
     // last bit.)
-    const double        scale = twice_volume[c] * eta;
-    std::vector<double> ghost_row;
+    const double scale = twice_volume[c] * eta;
     for (unsigned int i = 0; i < k; ++i)
       {
         const double *h = hessians.data() + first + i * k;
@@ -337,10 +345,10 @@ namespace Sable
             values[s[j]] += scale * h[j];
         else
           {
-            ghost_row.resize(k);
+            row_buffer.resize(k);
             for (unsigned int j = 0; j < k; ++j)
-              ghost_row[j] = scale * h[j];
-            matrix.add(rows[i], k, rows, ghost_row.data(), false, false);
+              row_buffer[j] = scale * h[j];
+            matrix.add(rows[i], k, rows, row_buffer.data(), false, false);
           }
       }
   }

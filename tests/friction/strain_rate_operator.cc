@@ -110,7 +110,10 @@ namespace
     // passes' path), assembled twice into one matrix as in two passes: equal
     // to the bit, ghost rows included.
     TrilinosWrappers::SparseMatrix prepared(op.sparsity);
-    op.prepare_assembly(geometry, 0.5, prepared);
+    op.prepare_assembly(geometry,
+                        0.5,
+                        prepared,
+                        std::vector<char>(cells.size(), 1));
     for (unsigned int pass = 0; pass < 2; ++pass)
       {
         prepared = 0;

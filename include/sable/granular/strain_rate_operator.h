@@ -99,11 +99,12 @@ namespace Sable
              dealii::TrilinosWrappers::SparseMatrix &matrix) const;
 
     /**
-     * Prepare add_prepared_cell() for @p matrix (built on sparsity() and
-     * compressed): the Hessian of every stencil's energy per unit
-     * viscosity (what add_cell() computes), and where each of its entries
-     * sits in the matrix's storage. Call after update_stencils(); valid
-     * until the next update_stencils() or a reinit of @p matrix. The
+     * Prepare add_prepared_cell() for @p matrix (built on the pattern
+     * #sparsity and compressed) and the owned cells with @p assembled[c]:
+     * the Hessian of each one's energy per unit viscosity (what add_cell()
+     * computes) and where each of its entries sits in the matrix's
+     * storage. Call after update_stencils(); valid until the next
+     * update_stencils(), a reinit of @p matrix or another geometry. The
      * stencils depend on the mesh and on which cells carry grains, not on
      * the viscosities, so one preparation serves all the passes of a
      * friction solve.
@@ -111,14 +112,18 @@ namespace Sable
     void
     prepare_assembly(const FiniteVolumeGeometry<dim>              &geometry,
                      const double                                  alpha,
-                     const dealii::TrilinosWrappers::SparseMatrix &matrix);
+                     const dealii::TrilinosWrappers::SparseMatrix &matrix,
+                     const std::vector<char>                      &assembled);
 
     /**
      * Add the Hessian of owned cell @p c's energy with viscosity @p eta
-     * into @p matrix, the one prepare_assembly() was given: the same values
-     * as add_cell() with that preparation's alpha, in the same order, but
-     * written into the matrix's storage directly (its rows on other ranks
-     * through SparseMatrix::add()).
+     * into @p matrix, the one prepare_assembly() was given (and @p c one of
+     * its cells, or a cell without a gradient, which adds nothing): the
+     * same values as add_cell() with that preparation's alpha, in the same
+     * order, but written into the matrix's storage directly (its rows on
+     * other ranks through SparseMatrix::add()). This bypasses deal.II's
+     * record of the last operation: call compress(VectorOperation::add)
+     * afterwards, as after add().
      */
     void
     add_prepared_cell(const unsigned int                      c,
@@ -162,18 +167,26 @@ namespace Sable
                   std::vector<dealii::types::global_dof_index> &indices) const;
 
     /**
-     * What prepare_assembly() keeps, per stencil (CSR over the local
-     * cells): the local Hessians (row-major), the position of each entry
-     * in the matrix's values (-1 in a row owned by another rank), the
-     * stencils' global rows, and 2 V_c.
+     * What prepare_assembly() keeps, per prepared cell (CSR over the local
+     * cells, empty for the others): the local Hessians (row-major), the
+     * position of each entry in the matrix's values (-1 in a row owned by
+     * another rank), and 2 V_c; the stencils' global rows (offsets dim
+     * start[c]).
      */
-    std::vector<unsigned int>                    hessian_start;
+    std::vector<std::size_t>                     hessian_start;
     std::vector<double>                          hessians;
     std::vector<int>                             slots;
     std::vector<dealii::types::global_dof_index> stencil_rows;
     std::vector<double>                          twice_volume;
-    /** The storage prepare_assembly() found (to catch a stale one). */
-    const double *prepared_values = nullptr;
+    /**
+     * The storage prepare_assembly() found, checked by every
+     * add_prepared_cell() (a matrix reinitialised since would be written
+     * through a stale pointer).
+     */
+    const double *prepared_values   = nullptr;
+    int           prepared_nonzeros = 0;
+    /** A row of values for a row on another rank. */
+    mutable std::vector<double> row_buffer;
   };
 } // namespace Sable
 
