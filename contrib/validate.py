@@ -512,6 +512,9 @@ def drum(args):
         t = s["time"]
         return [s[column][i] for i, x in enumerate(t) if x >= t[-1] - 1.0]
 
+    def mean(x):
+        return sum(x) / len(x)
+
     def angle(s):
         a = last_second(s, "surface_angle")
         return sum(a) / len(a), max(last_second(s, "surface_flatness"))
@@ -520,6 +523,23 @@ def drum(args):
         # The bed's rotation rate over the last second, in units of the wall's.
         w = last_second(s, "bed_rotation_rate")
         return sum(w) / len(w) / wall_rate(fr)
+
+    def mesh(level):
+        # Levels 0 and 1 are uniform (1280 and 5120 cells). From level 2 on
+        # the mesh is adaptive: level-0 cells in the bed, refined to 4 +
+        # level where it shears (the flowing layer) and at the free surface
+        # (uniform level 2, 20480 cells, costs about five hours of one core
+        # for the sweep).
+        if level < 2:
+            return ["Mesh refinement/Initial global refinement=%d" % (4 + level)]
+        return ["Mesh refinement/Initial global refinement=4",
+                "Mesh refinement/Minimum level=4",
+                "Mesh refinement/Maximum level=%d" % (4 + level),
+                "Mesh refinement/Initial adaptive refinement=%d" % level,
+                "Mesh refinement/Criteria=shear, free surface",
+                "Mesh refinement/Refinement threshold=0.01",
+                "Mesh refinement/Coarsening threshold=0.002",
+                "Mesh refinement/Time steps between refinement=10"]
 
     jobs = []
     for level in args.level_list:
@@ -530,19 +550,27 @@ def drum(args):
             end = max(3.0, 1.5 / omega)
             jobs.append((level, fr,
                          os.path.join(args.runs, "drum", "l%d_%g" % (level, fr)),
-                         ["Boundary conditions/Angular velocity=%.6g" % omega,
-                          "Mesh refinement/Initial global refinement=%d" % (4 + level),
-                          "Time stepping/End time=%g" % end]))
+                         ["Boundary conditions/Angular velocity=%.6g" % omega] +
+                         mesh(level) + ["Time stepping/End time=%g" % end]))
         # Doubling g at fixed Fr: Omega grows by sqrt 2.
         omega = math.sqrt(1e-3 * 2 * G / R)
         jobs.append((level, "2g", os.path.join(args.runs, "drum", "l%d_2g" % level),
                      ["Boundary conditions/Angular velocity=%.6g" % omega,
-                      "Material/Gravity magnitude=%g" % (2 * G),
-                      "Mesh refinement/Initial global refinement=%d" % (4 + level),
-                      "Time stepping/End time=3"]))
+                      "Material/Gravity magnitude=%g" % (2 * G)] + mesh(level) +
+                     ["Time stepping/End time=3"]))
+    # An adaptive level is checked against the uniform mesh of its finest
+    # cells at Fr = 1e-3 (one run: 20480 cells at level 2).
+    for level in args.level_list:
+        if level >= 2:
+            omega = wall_rate(1e-3)
+            jobs.append((level, "uniform",
+                         os.path.join(args.runs, "drum", "l%d_uniform" % level),
+                         ["Boundary conditions/Angular velocity=%.6g" % omega,
+                          "Mesh refinement/Initial global refinement=%d" % (4 + level),
+                          "Time stepping/End time=%g" % (1.5 / omega)]))
     # The slowest rotation on the finest mesh (the longest run) first.
     results = run_all(args, prm, sorted(jobs, key=lambda j: (
-        -j[0], j[1] if j[1] != "2g" else 1.0)))
+        -j[0], j[1] if j[1] not in ("2g", "uniform") else 1.0)))
     for level in args.level_list:
         angles = []
         for fr in froude:
@@ -557,14 +585,22 @@ def drum(args):
                       angles[-1] - angles[0], 0.0, 0.0, ok=rising, absolute=True)
         ax.semilogx(froude, angles, "o-", label="Sable, level %d" % level)
         rep.notes.append("Level %d: angle %s deg at Fr = %s; the bed turns at %s "
-                         "Omega." % (
+                         "Omega; %s cells over the last second." % (
             level, ", ".join("%.2f" % a for a in angles),
             ", ".join("%g" % fr for fr in froude),
             ", ".join("%.2f" % turning(results[(level, fr)], fr)
+                      for fr in froude),
+            ", ".join("%.0f" % mean(last_second(results[(level, fr)], "n_cells"))
                       for fr in froude)))
         a2, _ = angle(results[(level, "2g")])
         ok &= rep.add("angle with 2g at Fr = 1e-3 (deg), level %d" % level, a2,
                       angles[1], 1.0, absolute=True)
+        if level >= 2:
+            s = results[(level, "uniform")]
+            au, _ = angle(s)
+            ok &= rep.add("angle at Fr = 1e-3, adaptive against uniform level %d "
+                          "(%.0f cells) (deg)" % (level, mean(s["n_cells"])),
+                          angles[1], au, 1.0, absolute=True)
     ax.axhline(math.degrees(math.atan(0.38)), color="gray", lw=0.8,
                label="atan(mu_s)")
     ax.set_xlabel("Froude number")
