@@ -583,7 +583,8 @@ def drum(args):
             angles[-1] > angles[0]
         ok &= rep.add("angle rises with Fr (last minus first, deg), level %d" % level,
                       angles[-1] - angles[0], 0.0, 0.0, ok=rising, absolute=True)
-        ax.semilogx(froude, angles, "o-", label="Sable, level %d" % level)
+        ax.semilogx(froude, angles, "o-", label="Sable, level %d%s" % (
+            level, " (adaptive)" if level >= 2 else ""))
         rep.notes.append("Level %d: angle %s deg at Fr = %s; the bed turns at %s "
                          "Omega; %s cells over the last second." % (
             level, ", ".join("%.2f" % a for a in angles),
@@ -598,6 +599,7 @@ def drum(args):
         if level >= 2:
             s = results[(level, "uniform")]
             au, _ = angle(s)
+            ax.semilogx([1e-3], [au], "ks", label="Sable, level %d uniform" % level)
             ok &= rep.add("angle at Fr = 1e-3, adaptive against uniform level %d "
                           "(%.0f cells) (deg)" % (level, mean(s["n_cells"])),
                           angles[1], au, 1.0, absolute=True)
@@ -615,7 +617,12 @@ def drum(args):
                      "bed_rotation_rate over the last second. The angle is the "
                      "mean of the fitted surface line over the last second; "
                      "flatness is the rms distance of the surface cells from it "
-                     "over the window radius. The time step is the prm's (at "
+                     "over the window radius. Levels 0 and 1 are uniform; level "
+                     "2 is adaptive (level-0 cells in the bed, refined to "
+                     "level 6 where it shears and at the free surface, every 10 "
+                     "steps) and is checked against a uniform level-2 run at Fr "
+                     "= 1e-3 (doc/theory.md, Level 2, adaptive). The time step is "
+                     "the prm's (at "
                      "most 2e-3 s); at the smallest Fr and dt = 5e-4 s the "
                      "surface avalanches (22.1-26.3 deg in 0.5 s windows at "
                      "level 0: doc/theory.md, The drum's wall).")
