@@ -789,8 +789,11 @@ namespace Sable
               // the stress is mu p_s along the new strain rate where the
               // cell slips, and stiff (rate below 2 delta) where it sticks.
               if (bound[c] > 0)
-                strain_rate.add_prepared_cell(
-                  c, bound[c] / lagged_rate(cell_slip[c], cell_rate[c]), matrix);
+                strain_rate.add_prepared_cell(c,
+                                              bound[c] /
+                                                lagged_rate(cell_slip[c],
+                                                            cell_rate[c]),
+                                              matrix);
             }
         // Walls: k (I - n n) on the tangential slip, exactly (the
         // projection owns the normal velocity).

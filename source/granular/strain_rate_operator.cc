@@ -1,10 +1,9 @@
 #include <deal.II/base/symmetric_tensor.h>
 #include <deal.II/lac/full_matrix.h>
 
-#include <Epetra_CrsMatrix.h>
-
 #include <sable/granular/strain_rate_operator.h>
 
+#include <Epetra_CrsMatrix.h>
 #include <algorithm>
 
 namespace Sable
@@ -221,8 +220,8 @@ namespace Sable
             for (unsigned int q = 0; q < dim; ++q)
               {
                 const unsigned int j = l * dim + q;
-                hessian(i, j)        = scalar_product(T[i], T[j]) +
-                                (p == q ? alpha * S(k, l) : 0.);
+                hessian(i, j) =
+                  scalar_product(T[i], T[j]) + (p == q ? alpha * S(k, l) : 0.);
               }
         }
   }
@@ -323,9 +322,9 @@ namespace Sable
       return;
     Epetra_CrsMatrix &e =
       const_cast<Epetra_CrsMatrix &>(matrix.trilinos_matrix());
-    double *values = e.NumMyNonzeros() > 0 ? e[0] : nullptr;
-    const std::size_t  first = hessian_start[c];
-    const unsigned int k     = dim * (start[c + 1] - start[c]);
+    double            *values = e.NumMyNonzeros() > 0 ? e[0] : nullptr;
+    const std::size_t  first  = hessian_start[c];
+    const unsigned int k      = dim * (start[c + 1] - start[c]);
     AssertThrow(values == prepared_values &&
                   e.NumMyNonzeros() == prepared_nonzeros &&
                   hessian_start[c + 1] - first == std::size_t(k) * k,

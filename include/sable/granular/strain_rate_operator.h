@@ -160,10 +160,10 @@ namespace Sable
      * and the global rows of its members' components.
      */
     void
-    local_hessian(const FiniteVolumeGeometry<dim>               &geometry,
-                  const unsigned int                             c,
-                  const double                                   alpha,
-                  dealii::FullMatrix<double>                    &hessian,
+    local_hessian(const FiniteVolumeGeometry<dim>              &geometry,
+                  const unsigned int                            c,
+                  const double                                  alpha,
+                  dealii::FullMatrix<double>                   &hessian,
                   std::vector<dealii::types::global_dof_index> &indices) const;
 
     /**
