@@ -516,13 +516,12 @@ def drum(args):
         return sum(x) / len(x)
 
     def angle(s):
-        a = last_second(s, "surface_angle")
-        return sum(a) / len(a), max(last_second(s, "surface_flatness"))
+        return (mean(last_second(s, "surface_angle")),
+                max(last_second(s, "surface_flatness")))
 
     def turning(s, fr):
         # The bed's rotation rate over the last second, in units of the wall's.
-        w = last_second(s, "bed_rotation_rate")
-        return sum(w) / len(w) / wall_rate(fr)
+        return mean(last_second(s, "bed_rotation_rate")) / wall_rate(fr)
 
     def mesh(level):
         # Levels 0 and 1 are uniform (1280 and 5120 cells). From level 2 on
