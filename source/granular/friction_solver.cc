@@ -153,6 +153,85 @@ namespace Sable
   }
 
   template <int dim>
+  void
+  FrictionSolver<dim>::store_rates(const FiniteVolumeGeometry<dim> &geometry,
+                                   std::vector<double>             &bulk,
+                                   std::vector<double>             &wall) const
+  {
+    const auto n  = geometry.cells.size();
+    const auto nf = geometry.interior_faces.size();
+    const auto nb = geometry.boundary_faces.size();
+    bulk.assign(n, 0.);
+    wall.assign(n, 0.);
+    if (form == StressForm::strain_rate && cell_rate.size() == n)
+      bulk = cell_rate;
+    // The means over a cell's faces (the counts in a second vector).
+    std::vector<unsigned int> count(n, 0);
+    if (form == StressForm::face && face_rate.size() == nf)
+      for (unsigned int i = 0; i < nf; ++i)
+        for (const unsigned int c :
+             {geometry.interior_faces[i].a, geometry.interior_faces[i].b})
+          {
+            bulk[c] += face_rate[i];
+            ++count[c];
+          }
+    for (unsigned int c = 0; c < n; ++c)
+      if (count[c] > 0)
+        bulk[c] /= count[c];
+    count.assign(n, 0);
+    if (wall_rate.size() == nb)
+      for (unsigned int j = 0; j < nb; ++j)
+        {
+          wall[geometry.boundary_faces[j].a] += wall_rate[j];
+          ++count[geometry.boundary_faces[j].a];
+        }
+    for (unsigned int c = 0; c < n; ++c)
+      if (count[c] > 0)
+        wall[c] /= count[c];
+  }
+
+  template <int dim>
+  void
+  FrictionSolver<dim>::restore_rates(const FiniteVolumeGeometry<dim> &geometry,
+                                     const std::vector<double>       &bulk,
+                                     const std::vector<double>       &wall)
+  {
+    if (!active())
+      return;
+    const auto n = geometry.cells.size();
+    AssertThrow(bulk.size() == n && wall.size() == n,
+                ExcMessage("FrictionSolver::restore_rates: the fields are "
+                           "not on the current mesh."));
+    if (form == StressForm::strain_rate)
+      {
+        cell_rate = bulk;
+        cell_slip.resize(n);
+        for (unsigned int c = 0; c < n; ++c)
+          cell_slip[c] = bulk[c] > 2 * delta;
+      }
+    else
+      {
+        const auto nf = geometry.interior_faces.size();
+        face_rate.resize(nf);
+        face_slip.resize(nf);
+        for (unsigned int i = 0; i < nf; ++i)
+          {
+            const auto &f = geometry.interior_faces[i];
+            face_rate[i]  = (bulk[f.a] + bulk[f.b]) / 2;
+            face_slip[i]  = face_rate[i] > 2 * delta;
+          }
+      }
+    const auto nb = geometry.boundary_faces.size();
+    wall_rate.resize(nb);
+    wall_slip.resize(nb);
+    for (unsigned int j = 0; j < nb; ++j)
+      {
+        wall_rate[j] = wall[geometry.boundary_faces[j].a];
+        wall_slip[j] = wall_rate[j] > 2 * delta;
+      }
+  }
+
+  template <int dim>
   double
   FrictionSolver<dim>::face_pressure(const FiniteVolumeGeometry<dim> &geometry,
                                      const unsigned int               i,

@@ -335,8 +335,10 @@ namespace Sable
     // d(phi)/dt (whose volume-weighted mean keeps the rate of the solid
     // volume, as phi's keeps the volume), k and epsilon (means of positive
     // values stay positive), and phi a (a the friction acceleration of the
-    // predictor, mass-weighted like the velocity).
-    const unsigned int          nfields = 2 * dim + 5;
+    // predictor, mass-weighted like the velocity), and friction's bulk and
+    // wall rates (its warm start: a child has its parent's; a coarsened
+    // cell's wall rate is diluted by its children away from the wall).
+    const unsigned int          nfields = 2 * dim + 7;
     std::vector<Vector<double>> in(nfields,
                                    Vector<double>(tria.n_active_cells()));
     double                      volume_before = 0;
@@ -355,6 +357,8 @@ namespace Sable
           for (unsigned int d = 0; d < dim; ++d)
             in[dim + 5 + d][a] =
               state.phi[i] * state.friction_acceleration[i][d];
+          in[2 * dim + 5][a] = state.friction_rate[i];
+          in[2 * dim + 6][a] = state.friction_wall_rate[i];
           volume_before += state.phi[i] * geometry.cells[i].volume;
         }
     volume_before = Utilities::MPI::sum(volume_before, comm);
@@ -411,6 +415,8 @@ namespace Sable
           for (unsigned int d = 0; d < dim; ++d)
             state.friction_acceleration[i][d] =
               phi > 0 ? out[dim + 5 + d][a] / phi : 0.;
+          state.friction_rate[i]      = out[2 * dim + 5][a];
+          state.friction_wall_rate[i] = out[2 * dim + 6][a];
           volume_after += phi * geometry.cells[i].volume;
         }
     volume_after         = Utilities::MPI::sum(volume_after, comm);

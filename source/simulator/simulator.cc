@@ -531,6 +531,9 @@ namespace Sable
         if (refinement.mark(triangulation, fv, state, run_parameters, p_ref))
           {
             refinement.record_grains(fv, state);
+            friction.store_rates(fv,
+                                 state.friction_rate,
+                                 state.friction_wall_rate);
             drift = refinement.execute(
               triangulation,
               fv,
@@ -545,6 +548,14 @@ namespace Sable
                 if (fluid.enabled())
                   fluid.prepare_for_mesh_change();
               });
+            if (friction.active())
+              {
+                exchange.update(state.friction_rate);
+                exchange.update(state.friction_wall_rate);
+                friction.restore_rates(fv,
+                                       state.friction_rate,
+                                       state.friction_wall_rate);
+              }
           }
       }
     {

@@ -165,6 +165,33 @@ namespace Sable
       archive &face_slip &wall_slip &face_rate &wall_rate &cell_slip &cell_rate;
     }
 
+    /**
+     * The warm start as two cell fields, for a mesh change to carry: @p bulk
+     * the lagged shear rate of each cell (the strain-rate form's rate
+     * sqrt(2 D':D'), or the face form's mean over the cell's interior
+     * faces), @p wall the mean slip rate of the cell's boundary faces, in
+     * 1/s (zero where there is none). Sized to the geometry's cells.
+     */
+    void
+    store_rates(const FiniteVolumeGeometry<dim> &geometry,
+                std::vector<double>             &bulk,
+                std::vector<double>             &wall) const;
+
+    /**
+     * Take the warm start from the fields of store_rates(), carried to the
+     * current mesh (after reinit(); ghost entries valid): a face's rate is
+     * the mean of its two cells', a wall face's that of its cell. Without
+     * it the first pass after a mesh change starts from all-stick and
+     * builds the AMG hierarchy for that stiff operator, which then serves
+     * the later passes, whose viscosities fall by orders of magnitude
+     * where the grains flow: in the adaptive drum (doc/performance.md)
+     * that step's CG solves took about 290 iterations each.
+     */
+    void
+    restore_rates(const FiniteVolumeGeometry<dim> &geometry,
+                  const std::vector<double>       &bulk,
+                  const std::vector<double>       &wall);
+
     /** How the bulk friction acts (see the class documentation). */
     enum class StressForm
     {
