@@ -158,36 +158,30 @@ namespace Sable
                                    std::vector<double>             &bulk,
                                    std::vector<double>             &wall) const
   {
-    const auto n  = geometry.cells.size();
-    const auto nf = geometry.interior_faces.size();
-    const auto nb = geometry.boundary_faces.size();
+    const auto n = geometry.cells.size();
     bulk.assign(n, 0.);
     wall.assign(n, 0.);
+    // The mean of rate over the faces list[start[c]], ..., list[start[c+1]-1].
+    const auto mean = [](const std::vector<double>       &rate,
+                         const std::vector<unsigned int> &start,
+                         const std::vector<unsigned int> &list,
+                         const unsigned int               c) {
+      double sum = 0;
+      for (unsigned int k = start[c]; k < start[c + 1]; ++k)
+        sum += rate[list[k]];
+      return start[c + 1] > start[c] ? sum / (start[c + 1] - start[c]) : 0.;
+    };
     if (form == StressForm::strain_rate && cell_rate.size() == n)
       bulk = cell_rate;
-    // The means over a cell's faces (the counts in a second vector).
-    std::vector<unsigned int> count(n, 0);
-    if (form == StressForm::face && face_rate.size() == nf)
-      for (unsigned int i = 0; i < nf; ++i)
-        for (const unsigned int c :
-             {geometry.interior_faces[i].a, geometry.interior_faces[i].b})
-          {
-            bulk[c] += face_rate[i];
-            ++count[c];
-          }
-    for (unsigned int c = 0; c < n; ++c)
-      if (count[c] > 0)
-        bulk[c] /= count[c];
-    count.assign(n, 0);
-    if (wall_rate.size() == nb)
-      for (unsigned int j = 0; j < nb; ++j)
-        {
-          wall[geometry.boundary_faces[j].a] += wall_rate[j];
-          ++count[geometry.boundary_faces[j].a];
-        }
-    for (unsigned int c = 0; c < n; ++c)
-      if (count[c] > 0)
-        wall[c] /= count[c];
+    if (form == StressForm::face &&
+        face_rate.size() == geometry.interior_faces.size())
+      for (unsigned int c = 0; c < n; ++c)
+        bulk[c] =
+          mean(face_rate, geometry.cell_face_start, geometry.cell_faces, c);
+    if (wall_rate.size() == geometry.boundary_faces.size())
+      for (unsigned int c = 0; c < n; ++c)
+        wall[c] =
+          mean(wall_rate, geometry.cell_bface_start, geometry.cell_bfaces, c);
   }
 
   template <int dim>

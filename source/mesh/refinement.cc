@@ -328,17 +328,17 @@ namespace Sable
     const RunParameters                       &run,
     const std::function<void()>               &rebuild,
     const std::function<void(State<dim> &)>   &exchange,
-    const std::function<void()>               &attach) const
+    const std::function<void()>               &attach,
+    const std::vector<std::vector<double> *>  &carried) const
   {
     const MPI_Comm comm = tria.get_communicator();
     // Fields per active cell: phi, phi v (momentum per volume), p and
     // d(phi)/dt (whose volume-weighted mean keeps the rate of the solid
     // volume, as phi's keeps the volume), k and epsilon (means of positive
     // values stay positive), and phi a (a the friction acceleration of the
-    // predictor, mass-weighted like the velocity), and friction's bulk and
-    // wall rates (its warm start: a child has its parent's; a coarsened
-    // cell's wall rate is diluted by its children away from the wall).
-    const unsigned int          nfields = 2 * dim + 7;
+    // predictor, mass-weighted like the velocity), and the carried fields.
+    const unsigned int          nstate  = 2 * dim + 5;
+    const unsigned int          nfields = nstate + carried.size();
     std::vector<Vector<double>> in(nfields,
                                    Vector<double>(tria.n_active_cells()));
     double                      volume_before = 0;
@@ -357,8 +357,8 @@ namespace Sable
           for (unsigned int d = 0; d < dim; ++d)
             in[dim + 5 + d][a] =
               state.phi[i] * state.friction_acceleration[i][d];
-          in[2 * dim + 5][a] = state.friction_rate[i];
-          in[2 * dim + 6][a] = state.friction_wall_rate[i];
+          for (unsigned int k = 0; k < carried.size(); ++k)
+            in[nstate + k][a] = (*carried[k])[i];
           volume_before += state.phi[i] * geometry.cells[i].volume;
         }
     volume_before = Utilities::MPI::sum(volume_before, comm);
@@ -398,6 +398,8 @@ namespace Sable
     transfer.unpack(out_ptr);
 
     state.resize(geometry.cells.size());
+    for (auto *field : carried)
+      field->resize(geometry.cells.size());
     double volume_after = 0, room = 0;
     for (unsigned int i = 0; i < geometry.cells.size(); ++i)
       if (geometry.cells[i].owned)
@@ -415,8 +417,8 @@ namespace Sable
           for (unsigned int d = 0; d < dim; ++d)
             state.friction_acceleration[i][d] =
               phi > 0 ? out[dim + 5 + d][a] / phi : 0.;
-          state.friction_rate[i]      = out[2 * dim + 5][a];
-          state.friction_wall_rate[i] = out[2 * dim + 6][a];
+          for (unsigned int k = 0; k < carried.size(); ++k)
+            (*carried[k])[i] = out[nstate + k][a];
           volume_after += phi * geometry.cells[i].volume;
         }
     volume_after         = Utilities::MPI::sum(volume_after, comm);

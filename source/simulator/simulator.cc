@@ -531,9 +531,10 @@ namespace Sable
         if (refinement.mark(triangulation, fv, state, run_parameters, p_ref))
           {
             refinement.record_grains(fv, state);
-            friction.store_rates(fv,
-                                 state.friction_rate,
-                                 state.friction_wall_rate);
+            // Friction's warm start, as cell fields (a coarsened cell's
+            // wall rate is diluted by its children away from the wall).
+            std::vector<double> bulk_rate, wall_rate;
+            friction.store_rates(fv, bulk_rate, wall_rate);
             drift = refinement.execute(
               triangulation,
               fv,
@@ -547,14 +548,14 @@ namespace Sable
               [this]() {
                 if (fluid.enabled())
                   fluid.prepare_for_mesh_change();
-              });
+              },
+              {&bulk_rate, &wall_rate});
             if (friction.active())
               {
-                exchange.update(state.friction_rate);
-                exchange.update(state.friction_wall_rate);
-                friction.restore_rates(fv,
-                                       state.friction_rate,
-                                       state.friction_wall_rate);
+                // (A face reads both its cells; a wall face only its own,
+                // owned one.)
+                exchange.update(bulk_rate);
+                friction.restore_rates(fv, bulk_rate, wall_rate);
               }
           }
       }

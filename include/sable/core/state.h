@@ -28,12 +28,6 @@ namespace Sable
      * follows a change of dt (a retry, the CFL bound, the last step).
      */
     std::vector<dealii::Tensor<1, dim>> friction_acceleration;
-    /**
-     * Friction's warm start as cell fields, in 1/s: the lagged shear rate
-     * of the bulk and the slip rate at walls. Filled only to carry it over
-     * a mesh change (FrictionSolver::store_rates()).
-     */
-    std::vector<double> friction_rate, friction_wall_rate;
     /** Solid pressure p_s of the last step, in Pa. */
     std::vector<double> pressure;
     /**
@@ -58,8 +52,6 @@ namespace Sable
       phi.resize(n);
       velocity.resize(n);
       friction_acceleration.resize(n);
-      friction_rate.resize(n);
-      friction_wall_rate.resize(n);
       pressure.resize(n);
       solid_rate.resize(n);
       turbulent_energy.resize(n);

@@ -179,7 +179,8 @@ namespace Sable
 
     /**
      * Take the warm start from the fields of store_rates(), carried to the
-     * current mesh (after reinit(); ghost entries valid): a face's rate is
+     * current mesh (after reinit(); the ghost entries of @p bulk valid, a
+     * wall face reads only its own, owned cell): a face's rate is
      * the mean of its two cells', a wall face's that of its cell. Without
      * it the first pass after a mesh change starts from all-stick and
      * builds the AMG hierarchy for that stiff operator, which then serves

@@ -70,11 +70,14 @@ namespace Sable
          const double                                       p_ref) const;
 
     /**
-     * Refine and coarsen the flagged cells, carrying @p state across.
-     * @p rebuild sets up the DoFHandler, geometry and exchange for the new
-     * mesh. @p attach is called just before the mesh changes, for other
-     * fields (the fluid's) to attach their own transfer. Returns the relative
-     * solid-volume drift before the correction.
+     * Refine and coarsen the flagged cells, carrying @p state across, and
+     * the cell fields of @p carried (a child takes its parent's value, a
+     * coarsened cell the volume mean of its children's; resized to the new
+     * cells, owned entries set). @p rebuild sets up the DoFHandler,
+     * geometry and exchange for the new mesh. @p attach is called just
+     * before the mesh changes, for other fields (the fluid's) to attach
+     * their own transfer. Returns the relative solid-volume drift before
+     * the correction.
      */
     double
     execute(dealii::parallel::distributed::Triangulation<dim> &tria,
@@ -83,7 +86,8 @@ namespace Sable
             const RunParameters                               &run,
             const std::function<void()>                       &rebuild,
             const std::function<void(State<dim> &)>           &exchange,
-            const std::function<void()> &attach = {}) const;
+            const std::function<void()>                       &attach = {},
+            const std::vector<std::vector<double> *> &carried = {}) const;
 
     /**
      * Weigh the partition between MPI ranks by content: from now on every
