@@ -153,55 +153,97 @@ namespace Sable
   }
 
   template <int dim>
-  void
-  FrictionSolver<dim>::store_rates(const FiniteVolumeGeometry<dim> &geometry,
-                                   std::vector<double>             &bulk,
-                                   std::vector<double>             &wall) const
+  bool
+  FrictionSolver<dim>::has_wall_friction(
+    const dealii::types::boundary_id id) const
   {
-    const auto n = geometry.cells.size();
-    bulk.assign(n, 0.);
-    wall.assign(n, 0.);
-    // The mean of rate over the faces list[start[c]], ..., list[start[c+1]-1].
-    const auto mean = [](const std::vector<double>       &rate,
-                         const std::vector<unsigned int> &start,
-                         const std::vector<unsigned int> &list,
-                         const unsigned int               c) {
-      double sum = 0;
-      for (unsigned int k = start[c]; k < start[c + 1]; ++k)
-        sum += rate[list[k]];
-      return start[c + 1] > start[c] ? sum / (start[c + 1] - start[c]) : 0.;
-    };
-    if (form == StressForm::strain_rate && cell_rate.size() == n)
-      bulk = cell_rate;
-    if (form == StressForm::face &&
-        face_rate.size() == geometry.interior_faces.size())
-      for (unsigned int c = 0; c < n; ++c)
-        bulk[c] =
-          mean(face_rate, geometry.cell_face_start, geometry.cell_faces, c);
-    if (wall_rate.size() == geometry.boundary_faces.size())
-      for (unsigned int c = 0; c < n; ++c)
-        wall[c] =
-          mean(wall_rate, geometry.cell_bface_start, geometry.cell_bfaces, c);
+    return bc->no_slip(id) ? bulk : bc->wall_friction(id) > 0;
   }
 
   template <int dim>
   void
-  FrictionSolver<dim>::restore_rates(const FiniteVolumeGeometry<dim> &geometry,
-                                     const std::vector<double>       &bulk,
-                                     const std::vector<double>       &wall)
+  FrictionSolver<dim>::store_rates(
+    const FiniteVolumeGeometry<dim>  &geometry,
+    std::vector<std::vector<double>> &fields) const
+  {
+    const auto n = geometry.cells.size();
+    fields.assign(n_rate_fields, std::vector<double>(n, 0.));
+    if (form == StressForm::strain_rate && cell_rate.size() == n)
+      for (unsigned int d = 0; d < dim; ++d)
+        fields[d] = cell_rate;
+    if (form == StressForm::face &&
+        face_rate.size() == geometry.interior_faces.size())
+      for (unsigned int c = 0; c < n; ++c)
+        {
+          // The mean over the cell's faces of each axis: a shear layer
+          // slips on the faces along it and sticks on the others.
+          double       sum[dim + 1]   = {};
+          unsigned int count[dim + 1] = {};
+          for (unsigned int k = geometry.cell_face_start[c];
+               k < geometry.cell_face_start[c + 1];
+               ++k)
+            {
+              const unsigned int i    = geometry.cell_faces[k];
+              const auto        &f    = geometry.interior_faces[i];
+              const unsigned int axis = c == f.a ? f.axis_a : f.axis_b;
+              sum[axis] += face_rate[i];
+              ++count[axis];
+              sum[dim] += face_rate[i];
+              ++count[dim];
+            }
+          // (An axis without interior faces takes the mean of all, so
+          // that it does not dilute its parent's when the cell coarsens.)
+          for (unsigned int d = 0; d < dim; ++d)
+            fields[d][c] = count[d] > 0   ? sum[d] / count[d] :
+                           count[dim] > 0 ? sum[dim] / count[dim] :
+                                            0.;
+        }
+    if (wall_rate.size() == geometry.boundary_faces.size())
+      for (unsigned int c = 0; c < n; ++c)
+        {
+          double       sum[dim]   = {};
+          unsigned int count[dim] = {};
+          for (unsigned int k = geometry.cell_bface_start[c];
+               k < geometry.cell_bface_start[c + 1];
+               ++k)
+            {
+              const unsigned int j = geometry.cell_bfaces[k];
+              const auto        &f = geometry.boundary_faces[j];
+              if (!has_wall_friction(f.id))
+                continue;
+              sum[f.face_no / 2] += wall_rate[j];
+              ++count[f.face_no / 2];
+            }
+          for (unsigned int d = 0; d < dim; ++d)
+            if (count[d] > 0)
+              {
+                fields[dim + d][c]     = sum[d] / count[d];
+                fields[2 * dim + d][c] = 1.;
+              }
+        }
+  }
+
+  template <int dim>
+  void
+  FrictionSolver<dim>::restore_rates(
+    const FiniteVolumeGeometry<dim>        &geometry,
+    const std::vector<std::vector<double>> &fields)
   {
     if (!active())
       return;
     const auto n = geometry.cells.size();
-    AssertThrow(bulk.size() == n && wall.size() == n,
+    AssertThrow(fields.size() == n_rate_fields &&
+                  std::all_of(fields.begin(),
+                              fields.end(),
+                              [n](const auto &x) { return x.size() == n; }),
                 ExcMessage("FrictionSolver::restore_rates: the fields are "
                            "not on the current mesh."));
     if (form == StressForm::strain_rate)
       {
-        cell_rate = bulk;
+        cell_rate = fields[0];
         cell_slip.resize(n);
         for (unsigned int c = 0; c < n; ++c)
-          cell_slip[c] = bulk[c] > 2 * delta;
+          cell_slip[c] = cell_rate[c] > 2 * delta;
       }
     else
       {
@@ -211,16 +253,22 @@ namespace Sable
         for (unsigned int i = 0; i < nf; ++i)
           {
             const auto &f = geometry.interior_faces[i];
-            face_rate[i]  = (bulk[f.a] + bulk[f.b]) / 2;
+            face_rate[i]  = (fields[f.axis_a][f.a] + fields[f.axis_b][f.b]) / 2;
             face_slip[i]  = face_rate[i] > 2 * delta;
           }
       }
+    // The wall rate over its weight: a coarsened cell's field is the
+    // volume mean of its children's, which holds zeros for the children
+    // away from the wall, and so does the weight.
     const auto nb = geometry.boundary_faces.size();
     wall_rate.resize(nb);
     wall_slip.resize(nb);
     for (unsigned int j = 0; j < nb; ++j)
       {
-        wall_rate[j] = wall[geometry.boundary_faces[j].a];
+        const auto        &f      = geometry.boundary_faces[j];
+        const unsigned int d      = f.face_no / 2;
+        const double       weight = fields[2 * dim + d][f.a];
+        wall_rate[j] = weight > 0 ? fields[dim + d][f.a] / weight : 0.;
         wall_slip[j] = wall_rate[j] > 2 * delta;
       }
   }

@@ -157,9 +157,12 @@ namespace Sable
     // Interfaces, seen from the owned cells.
     // Across a periodic boundary, the neighbour's centroid is seen shifted
     // by the period (along the face normal).
+    // face_k and face_n: the face's number in cell k and in cell n.
     auto add_interface = [&](const unsigned int   k,
                              const unsigned int   n,
                              const auto          &face,
+                             const unsigned int   face_k,
+                             const unsigned int   face_n,
                              const Tensor<1, dim> shift_of_n = {}) {
       const Cell &ck = cells[k], &cn = cells[n];
       // Record once: from a when both are owned, else from the owned side.
@@ -178,6 +181,8 @@ namespace Sable
       f.distance             = d.norm();
       f.direction            = d / f.distance;
       f.area                 = face->measure();
+      f.axis_a               = (k_first ? face_k : face_n) / 2;
+      f.axis_b               = (k_first ? face_n : face_k) / 2;
       interior_faces.push_back(f);
     };
 
@@ -202,6 +207,8 @@ namespace Sable
                   add_interface(k,
                                 local_index[other->active_cell_index()],
                                 face,
+                                f,
+                                cell->periodic_neighbor_face_no(f),
                                 shift);
                 else
                   for (unsigned int s = 0; s < face->n_children(); ++s)
@@ -210,6 +217,8 @@ namespace Sable
                       local_index[cell->periodic_neighbor_child_on_subface(f, s)
                                     ->active_cell_index()],
                       face->child(s),
+                      f,
+                      cell->periodic_neighbor_face_no(f),
                       shift);
                 continue;
               }
@@ -233,7 +242,8 @@ namespace Sable
               {
                 const unsigned int n =
                   local_index[cell->neighbor(f)->active_cell_index()];
-                add_interface(k, n, cell->face(f));
+                add_interface(
+                  k, n, cell->face(f), f, cell->neighbor_face_no(f));
               }
             else if (cell->neighbor(f)->has_children())
               {
@@ -242,13 +252,17 @@ namespace Sable
                     const auto child = cell->neighbor_child_on_subface(f, s);
                     add_interface(k,
                                   local_index[child->active_cell_index()],
-                                  cell->face(f)->child(s));
+                                  cell->face(f)->child(s),
+                                  f,
+                                  cell->neighbor_face_no(f));
                   }
               }
             else
               add_interface(k,
                             local_index[cell->neighbor(f)->active_cell_index()],
-                            cell->face(f));
+                            cell->face(f),
+                            f,
+                            cell->neighbor_face_no(f));
           }
       }
 

@@ -213,14 +213,23 @@ namespace Sable
      * (dim) per cell.
      */
     template <int dim>
-    constexpr unsigned int n_fields = 2 * dim + 5;
+    constexpr unsigned int n_state_fields = 2 * dim + 5;
 
-    /** The fields of the owned cells, by active cell index. */
+    /** The state's fields and friction's warm start as cell fields. */
+    template <int dim>
+    constexpr unsigned int n_fields =
+      n_state_fields<dim> + FrictionSolver<dim>::n_rate_fields;
+
+    /**
+     * The fields of the owned cells, by active cell index: the state's,
+     * then @p rates (FrictionSolver::store_rates(), by local cell index).
+     */
     template <int dim>
     std::vector<Vector<double>>
-    pack_fields(const FiniteVolumeGeometry<dim> &fv,
-                const State<dim>                &state,
-                const unsigned int               n_active_cells)
+    pack_fields(const FiniteVolumeGeometry<dim>        &fv,
+                const State<dim>                       &state,
+                const std::vector<std::vector<double>> &rates,
+                const unsigned int                      n_active_cells)
     {
       std::vector<Vector<double>> fields(n_fields<dim>,
                                          Vector<double>(n_active_cells));
@@ -237,6 +246,8 @@ namespace Sable
             fields[dim + 4][a] = state.dissipation[i];
             for (unsigned int d = 0; d < dim; ++d)
               fields[dim + 5 + d][a] = state.friction_acceleration[i][d];
+            for (unsigned int r = 0; r < rates.size(); ++r)
+              fields[n_state_fields<dim> + r][a] = rates[r][i];
           }
       return fields;
     }
@@ -246,8 +257,11 @@ namespace Sable
     void
     unpack_fields(const std::vector<Vector<double>> &fields,
                   const FiniteVolumeGeometry<dim>   &fv,
-                  State<dim>                        &state)
+                  State<dim>                        &state,
+                  std::vector<std::vector<double>>  &rates)
     {
+      rates.assign(FrictionSolver<dim>::n_rate_fields,
+                   std::vector<double>(fv.cells.size(), 0.));
       for (unsigned int i = 0; i < fv.cells.size(); ++i)
         if (fv.cells[i].owned)
           {
@@ -261,6 +275,8 @@ namespace Sable
             state.dissipation[i]      = fields[dim + 4][a];
             for (unsigned int d = 0; d < dim; ++d)
               state.friction_acceleration[i][d] = fields[dim + 5 + d][a];
+            for (unsigned int r = 0; r < rates.size(); ++r)
+              rates[r][i] = fields[n_state_fields<dim> + r][a];
           }
     }
 
@@ -295,8 +311,9 @@ namespace Sable
 
     /** Format tag of the files: bump it when their layout changes (4: the
      * friction warm start holds the cells of the strain-rate form; 5: the
-     * friction acceleration per cell, the region average's centroid). */
-    constexpr unsigned int format_version = 5;
+     * friction acceleration per cell, the region average's centroid; 6:
+     * friction's warm start also as cell fields). */
+    constexpr unsigned int format_version = 6;
   } // namespace
 
   template <int dim>
@@ -344,12 +361,15 @@ namespace Sable
     TimerOutput::Scope t(timer, "checkpoint");
     // A load puts the cells back on a partition balanced by cell count; the
     // reader repartitions by grains, and so does the writer here, so that
-    // both continue on the same partition (this drops the friction warm
-    // start of a multi-rank run at each checkpoint, on both sides alike).
+    // both continue on the same partition (friction's warm start goes
+    // along as cell means, on both sides alike).
     repartition_by_grains();
     const std::string tmp = checkpoints->begin(state.step);
 
-    const auto fields = pack_fields(fv, state, triangulation.n_active_cells());
+    std::vector<std::vector<double>> rates;
+    friction.store_rates(fv, rates);
+    const auto fields =
+      pack_fields(fv, state, rates, triangulation.n_active_cells());
     FieldTransfer<dim> transfer(triangulation);
     transfer.prepare_for_serialization(const_pointers(fields));
     if (fluid.enabled())
@@ -425,19 +445,20 @@ namespace Sable
       n_fields<dim>, Vector<double>(triangulation.n_active_cells()));
     auto out = pointers(fields);
     transfer.deserialize(out);
-    unpack_fields(fields, fv, state);
+    std::vector<std::vector<double>> rates;
+    unpack_fields(fields, fv, state, rates);
     if (fluid.enabled())
       fluid.deserialize();
     update_ghosts();
     refresh_forcing();
+    restore_friction_rates(rates);
 
-    // The friction warm start belongs to one partition: it is kept on one
-    // rank (or without partition weights) on the same number of ranks, and
-    // dropped after the repartition otherwise, as the writer dropped it.
+    // Friction's warm start exactly as the writer left it, on the same
+    // number of ranks, where the repartition by grains gives the writer's
+    // partition again; otherwise from the cell fields, its cell means.
     const unsigned int ranks = Utilities::MPI::n_mpi_processes(comm);
     repartition_by_grains();
-    if (saved_ranks == ranks &&
-        (ranks == 1 || refinement.grain_cell_weight == 1))
+    if (saved_ranks == ranks)
       {
         std::ifstream file(
           directory + "/rank-" +
@@ -449,10 +470,11 @@ namespace Sable
         Archive archive(file);
         friction.serialize(archive);
       }
-    else if (saved_ranks != ranks)
+    else
       pcout << "  checkpoint: written on " << saved_ranks
             << " rank(s), resumed on " << ranks
-            << ": the friction warm start is dropped" << std::endl;
+            << ": the friction warm start is taken from its cell means"
+            << std::endl;
     last_checkpoint_step = state.step;
   }
 
@@ -464,7 +486,10 @@ namespace Sable
         refinement.grain_cell_weight == 1)
       return;
     refinement.record_grains(fv, state);
-    const auto fields = pack_fields(fv, state, triangulation.n_active_cells());
+    std::vector<std::vector<double>> rates;
+    friction.store_rates(fv, rates);
+    const auto fields =
+      pack_fields(fv, state, rates, triangulation.n_active_cells());
     FieldTransfer<dim> transfer(triangulation);
     transfer.prepare_for_coarsening_and_refinement(const_pointers(fields));
     if (fluid.enabled())
@@ -475,9 +500,10 @@ namespace Sable
       n_fields<dim>, Vector<double>(triangulation.n_active_cells()));
     auto out = pointers(moved);
     transfer.unpack(out);
-    unpack_fields(moved, fv, state);
+    unpack_fields(moved, fv, state, rates);
     update_ghosts();
     refresh_forcing();
+    restore_friction_rates(rates);
   }
 
   template void

@@ -320,6 +320,20 @@ namespace Sable
   }
 
   template <int dim>
+  void
+  Simulator<dim>::restore_friction_rates(
+    std::vector<std::vector<double>> &rates)
+  {
+    if (!friction.active())
+      return;
+    // (A face reads both its cells' bulk rates; a wall face only its own,
+    // owned cell's.)
+    for (unsigned int d = 0; d < dim; ++d)
+      exchange.update(rates[d]);
+    friction.restore_rates(fv, rates);
+  }
+
+  template <int dim>
   QPResult
   Simulator<dim>::solve_solid_pressure()
   {
@@ -531,10 +545,12 @@ namespace Sable
         if (refinement.mark(triangulation, fv, state, run_parameters, p_ref))
           {
             refinement.record_grains(fv, state);
-            // Friction's warm start, as cell fields (a coarsened cell's
-            // wall rate is diluted by its children away from the wall).
-            std::vector<double> bulk_rate, wall_rate;
-            friction.store_rates(fv, bulk_rate, wall_rate);
+            // Friction's warm start, as cell fields.
+            std::vector<std::vector<double>> rates;
+            friction.store_rates(fv, rates);
+            std::vector<std::vector<double> *> carried;
+            for (auto &field : rates)
+              carried.push_back(&field);
             drift = refinement.execute(
               triangulation,
               fv,
@@ -549,14 +565,8 @@ namespace Sable
                 if (fluid.enabled())
                   fluid.prepare_for_mesh_change();
               },
-              {&bulk_rate, &wall_rate});
-            if (friction.active())
-              {
-                // (A face reads both its cells; a wall face only its own,
-                // owned one.)
-                exchange.update(bulk_rate);
-                friction.restore_rates(fv, bulk_rate, wall_rate);
-              }
+              carried);
+            restore_friction_rates(rates);
           }
       }
     {

@@ -7,7 +7,8 @@
 #                  timings) and the test output of an uninterrupted run.
 #   kill-anytime   the same with kill -9 from outside at an arbitrary moment.
 #   other-ranks    a checkpoint written on RANKS ranks resumed on 1: it must
-#                  run to the end (the friction warm start is dropped).
+#                  run to the end (the friction warm start comes from its
+#                  cell means).
 #   wall-time      checkpoints by wall time only (every 0.05 s): some are
 #                  written before the end, and only the newest two are kept.
 #   A 5th argument TOL compares the statistics with numdiff to that relative
@@ -80,8 +81,8 @@ case "$mode" in
       fail "the first part failed"
     run "$work/cut" 1 --set "Checkpointing/Resume computation=true" ||
       fail "resuming on 1 rank failed"
-    grep -q "friction warm start is dropped" "$work/cut/log" ||
-      fail "no message about the dropped warm start"
+    grep -q "friction warm start is taken from its cell means" "$work/cut/log" ||
+      fail "no message about the warm start's cell means"
     grep -q "resumed from run/checkpoints/step-000050 at step 50" "$work/cut/log" ||
       fail "did not resume from step 50"
     echo "resumed on 1 rank from a $ranks-rank checkpoint"

@@ -165,33 +165,41 @@ namespace Sable
       archive &face_slip &wall_slip &face_rate &wall_rate &cell_slip &cell_rate;
     }
 
+    /** The number of cell fields of store_rates(). */
+    static constexpr unsigned int n_rate_fields = 3 * dim;
+
     /**
-     * The warm start as two cell fields, for a mesh change to carry: @p bulk
-     * the lagged shear rate of each cell (the strain-rate form's rate
-     * sqrt(2 D':D'), or the face form's mean over the cell's interior
-     * faces), @p wall the mean slip rate of the cell's boundary faces, in
-     * 1/s (zero where there is none). Sized to the geometry's cells.
+     * The warm start as n_rate_fields cell fields, in 1/s, for a mesh
+     * change or a new partition to carry (refinement's CellDataTransfer: a
+     * child takes its parent's value, a coarsened cell the volume mean of
+     * its children's). Sized to the geometry's cells:
+     * - fields[d], d < dim: the lagged shear rate on the cell's axis d,
+     *   the face form's mean over the cell's interior faces of that axis
+     *   (face number / 2), or the strain-rate form's rate sqrt(2 D':D');
+     * - fields[dim + d]: the mean slip rate of the cell's walls with
+     *   friction on axis d, and fields[2 dim + d] 1 where it has such a
+     *   wall (0 elsewhere), so that a coarsened cell's rate is their
+     *   ratio instead of a mean diluted by the children away from the wall.
      */
     void
-    store_rates(const FiniteVolumeGeometry<dim> &geometry,
-                std::vector<double>             &bulk,
-                std::vector<double>             &wall) const;
+    store_rates(const FiniteVolumeGeometry<dim>  &geometry,
+                std::vector<std::vector<double>> &fields) const;
 
     /**
      * Take the warm start from the fields of store_rates(), carried to the
-     * current mesh (after reinit(); the ghost entries of @p bulk valid, a
-     * wall face reads only its own, owned cell): a face's rate is
-     * the mean of its two cells', a wall face's that of its cell. Without
-     * it the first pass after a mesh change starts from all-stick and
-     * builds the AMG hierarchy for that stiff operator, which then serves
-     * the later passes, whose viscosities fall by orders of magnitude
-     * where the grains flow: in the adaptive drum (doc/performance.md)
-     * that step's CG solves took about 290 iterations each.
+     * current mesh (after reinit(); the ghost entries of the bulk fields
+     * valid, a wall face reads only its own, owned cell): a face's rate is
+     * the mean of its two cells' on the face's axis in each, a wall face's
+     * that of its cell on its axis. Without it the first pass after a mesh
+     * change starts from all-stick and builds the AMG hierarchy for that
+     * stiff operator, which then serves the later passes, whose
+     * viscosities fall by orders of magnitude where the grains flow: in
+     * the adaptive drum (doc/performance.md) that step's CG solves took
+     * about 290 iterations each.
      */
     void
-    restore_rates(const FiniteVolumeGeometry<dim> &geometry,
-                  const std::vector<double>       &bulk,
-                  const std::vector<double>       &wall);
+    restore_rates(const FiniteVolumeGeometry<dim>        &geometry,
+                  const std::vector<std::vector<double>> &fields);
 
     /** How the bulk friction acts (see the class documentation). */
     enum class StressForm
@@ -201,6 +209,13 @@ namespace Sable
     };
 
   private:
+    /**
+     * Whether walls with boundary id @p id carry friction: a Coulomb wall
+     * with mu_w > 0, or a rough (no-slip) wall when there is bulk friction.
+     */
+    bool
+    has_wall_friction(const dealii::types::boundary_id id) const;
+
     /** The pass of a stick-slip iteration: what changed in it. */
     struct PassChange
     {

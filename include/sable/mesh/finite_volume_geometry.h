@@ -39,10 +39,10 @@ namespace Sable
        * every cell read vectors through it instead of a global-index lookup
        * per entry.
        */
-      int position;
-      dealii::Point<dim>                                     centroid;
-      double                                                 volume;
-      double                                                 h;
+      int                position;
+      dealii::Point<dim> centroid;
+      double             volume;
+      double             h;
     };
 
     /** An interface between cells a and b (local indices). */
@@ -56,6 +56,12 @@ namespace Sable
       double                 area;
       /** Distance between the centroids. */
       double distance;
+      /**
+       * The face's axis in cell a and in cell b: its face number there
+       * over two (children keep their parent's axes, so a field per axis
+       * survives refinement).
+       */
+      unsigned char axis_a, axis_b;
     };
 
     /** A boundary face of an owned cell. */

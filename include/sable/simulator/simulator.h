@@ -92,6 +92,13 @@ namespace Sable
      */
     void
     repartition_by_grains();
+    /**
+     * Friction's warm start from the cell fields of
+     * FrictionSolver::store_rates() on the current mesh and partition (their
+     * owned entries; the ghosts are updated here).
+     */
+    void
+    restore_friction_rates(std::vector<std::vector<double>> &rates);
     void
     set_initial_condition();
     /**
