@@ -10,44 +10,6 @@ namespace Sable
 {
   using namespace dealii;
 
-  namespace
-  {
-    /**
-     * The face neighbours of local cell @p c, sorted, each once, with the
-     * vector from c's centroid to theirs (from the faces, so that it is
-     * right across a periodic boundary too).
-     */
-    template <int dim>
-    std::vector<std::pair<unsigned int, Tensor<1, dim>>>
-    neighbours(const FiniteVolumeGeometry<dim> &geometry, const unsigned int c)
-    {
-      std::vector<std::pair<unsigned int, Tensor<1, dim>>> result;
-      for (unsigned int k = geometry.cell_face_start[c];
-           k < geometry.cell_face_start[c + 1];
-           ++k)
-        {
-          const auto &f = geometry.interior_faces[geometry.cell_faces[k]];
-          const Tensor<1, dim> dx = f.distance * f.direction;
-          if (f.a == c)
-            result.emplace_back(f.b, dx);
-          else
-            result.emplace_back(f.a, -dx);
-        }
-      const auto by_cell = [](const auto &x, const auto &y) {
-        return x.first < y.first;
-      };
-      std::sort(result.begin(), result.end(), by_cell);
-      result.erase(std::unique(result.begin(),
-                               result.end(),
-                               [](const auto &x, const auto &y) {
-                                 return x.first == y.first;
-                               }),
-                   result.end());
-      return result;
-    }
-  } // namespace
-
-
   template <int dim>
   void
   StrainRateOperator<dim>::reinit(const FiniteVolumeGeometry<dim> &geometry)
@@ -77,7 +39,7 @@ namespace Sable
       if (cells[c].owned)
         {
           std::vector<unsigned int> group{c};
-          for (const auto &n : neighbours(geometry, c))
+          for (const auto &n : geometry.neighbours(c))
             group.push_back(n.first);
           columns.clear();
           for (const unsigned int l : group)
@@ -118,7 +80,7 @@ namespace Sable
         // (M^-1 dx_n)^T, M = sum_n w dx_n dx_n^T.
         SymmetricTensor<2, dim>                              M;
         std::vector<std::pair<unsigned int, Tensor<1, dim>>> used;
-        for (const auto &n : neighbours(geometry, c))
+        for (const auto &n : geometry.neighbours(c))
           if (member[n.first])
             {
               M += symmetrize(outer_product(n.second, n.second)) /

@@ -317,6 +317,33 @@ namespace Sable
     sparsity.compress();
   }
 
+  template <int dim>
+  std::vector<std::pair<unsigned int, Tensor<1, dim>>>
+  FiniteVolumeGeometry<dim>::neighbours(const unsigned int c) const
+  {
+    std::vector<std::pair<unsigned int, Tensor<1, dim>>> result;
+    for (unsigned int k = cell_face_start[c]; k < cell_face_start[c + 1]; ++k)
+      {
+        const auto          &f  = interior_faces[cell_faces[k]];
+        const Tensor<1, dim> dx = f.distance * f.direction;
+        if (f.a == c)
+          result.emplace_back(f.b, dx);
+        else
+          result.emplace_back(f.a, -dx);
+      }
+    const auto by_cell = [](const auto &x, const auto &y) {
+      return x.first < y.first;
+    };
+    std::sort(result.begin(), result.end(), by_cell);
+    result.erase(std::unique(result.begin(),
+                             result.end(),
+                             [](const auto &x, const auto &y) {
+                               return x.first == y.first;
+                             }),
+                 result.end());
+    return result;
+  }
+
   template class FiniteVolumeGeometry<2>;
   template class FiniteVolumeGeometry<3>;
 } // namespace Sable

@@ -1,4 +1,5 @@
 #include <deal.II/base/mpi.h>
+#include <deal.II/base/symmetric_tensor.h>
 #include <deal.II/distributed/cell_data_transfer.h>
 
 #include <sable/mesh/refinement.h>
@@ -97,11 +98,31 @@ namespace Sable
   };
 
   /**
+   * The velocity scale sqrt(|g| H) of the flow criteria, from p_ref =
+   * phi_max (rho_s - rho_f) |g| H (which saves asking the geometry for H).
+   */
+  namespace
+  {
+    double
+    velocity_scale(const RunParameters &run, const double p_ref)
+    {
+      double g = 0;
+      for (const double x : run.gravity)
+        g += x * x;
+      g                = std::max(std::sqrt(g), 1e-3);
+      const double rho = run.grain_density - run.fluid_density;
+      const double H   = p_ref / (run.phi_max * rho * g);
+      return std::sqrt(g * H);
+    }
+  } // namespace
+
+  /**
    * The grain flow: the largest jump of v_s across the faces of a cell where
    * both sides hold grains, relative to sqrt(|g| H) and weighted by the
    * smaller phi_s / phi_max. It marks shear layers (a collapsing column's
    * flowing layer, a drum's cascade) that the free surface does not, and
-   * lets packed regions at rest coarsen.
+   * lets packed regions at rest coarsen. A rigid rotation has jumps too
+   * (Omega h): "strain rate" does not see it.
    */
   template <int dim>
   class ShearCriterion : public ScaledCriterion<dim>
@@ -115,15 +136,7 @@ namespace Sable
               const RunParameters             &run,
               const double                     p_ref) const override
     {
-      // p_ref = phi_max (rho_s - rho_f) |g| H gives the velocity scale
-      // sqrt(|g| H) without asking the geometry again.
-      double g = 0;
-      for (const double x : run.gravity)
-        g += x * x;
-      g                         = std::max(std::sqrt(g), 1e-3);
-      const double        rho   = run.grain_density - run.fluid_density;
-      const double        H     = p_ref / (run.phi_max * rho * g);
-      const double        speed = std::sqrt(g * H);
+      const double        speed = velocity_scale(run, p_ref);
       std::vector<double> e(geometry.cells.size(), 0.);
       for (const auto &f : geometry.interior_faces)
         {
@@ -134,6 +147,61 @@ namespace Sable
                            speed;
           e[f.a] = std::max(e[f.a], j);
           e[f.b] = std::max(e[f.b], j);
+        }
+      return e;
+    }
+  };
+
+  /**
+   * The grains' deviatoric strain rate: h sqrt(2 D':D') / sqrt(|g| H) in each
+   * cell, weighted by its phi_s / phi_max, where D' is the deviatoric part of
+   * the least-squares velocity gradient over the face neighbours (weights
+   * min(phi_s) / phi_max / |dx|^2, so that empty neighbours do not count).
+   * On a simple shear of rate gamma it is about "shear"'s gamma h /
+   * sqrt(|g| H), but it vanishes on a rigid rotation and on a uniform
+   * dilation: a drum's bed that turns with the wall stays coarse at any
+   * rotation rate while its flowing layer refines.
+   */
+  template <int dim>
+  class StrainRateCriterion : public ScaledCriterion<dim>
+  {
+  public:
+    using ScaledCriterion<dim>::scale;
+
+    std::vector<double>
+    indicator(const FiniteVolumeGeometry<dim> &geometry,
+              const State<dim>                &state,
+              const RunParameters             &run,
+              const double                     p_ref) const override
+    {
+      const double        speed = velocity_scale(run, p_ref);
+      std::vector<double> e(geometry.cells.size(), 0.);
+      for (unsigned int c = 0; c < geometry.cells.size(); ++c)
+        {
+          if (!geometry.cells[c].owned || state.phi[c] <= 0)
+            continue;
+          // G = B M^-1, B = sum w (v_n - v_c) dx^T, M = sum w dx dx^T.
+          SymmetricTensor<2, dim> M;
+          Tensor<2, dim>          B;
+          for (const auto &[n, dx] : geometry.neighbours(c))
+            {
+              const double w = std::min(state.phi[c], state.phi[n]) /
+                               run.phi_max / dx.norm_square();
+              if (w <= 0)
+                continue;
+              M += w * symmetrize(outer_product(dx, dx));
+              B += w * outer_product(state.velocity[n] - state.velocity[c], dx);
+            }
+          // (Neighbours that do not span the space give no gradient.)
+          if (trace(M) <= 0)
+            continue;
+          const auto lambda = eigenvalues(M);
+          if (lambda[dim - 1] < 1e-3 * lambda[0])
+            continue;
+          const Tensor<2, dim>          G = B * Tensor<2, dim>(invert(M));
+          const SymmetricTensor<2, dim> D = deviator(symmetrize(G));
+          e[c] = scale * state.phi[c] / run.phi_max * std::sqrt(2 * (D * D)) *
+                 geometry.cells[c].h / speed;
         }
       return e;
     }
@@ -467,3 +535,10 @@ SABLE_REGISTER_PLUGIN(Sable::RefinementCriterion,
                       "shear",
                       "largest jump of v_s/sqrt(|g| H) across the faces "
                       "between cells with grains, weighted by phi_s/phi_max")
+SABLE_REGISTER_PLUGIN(Sable::RefinementCriterion,
+                      Sable::StrainRateCriterion,
+                      "strain rate",
+                      "h sqrt(2 D':D')/sqrt(|g| H) of the grains' "
+                      "least-squares velocity gradient, weighted by "
+                      "phi_s/phi_max: like shear, but zero on a rigid "
+                      "rotation")

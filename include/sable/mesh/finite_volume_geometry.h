@@ -100,6 +100,14 @@ namespace Sable
       return f.distance * (side == f.a ? ha : hb) / (ha + hb);
     }
 
+    /**
+     * The face neighbours of local cell @p c (owned: all of them), sorted,
+     * each once, with the vector from c's centroid to theirs (from the
+     * faces, so that it is right across a periodic boundary too).
+     */
+    std::vector<std::pair<unsigned int, dealii::Tensor<1, dim>>>
+    neighbours(const unsigned int c) const;
+
     /** Rebuild everything for the current mesh of @p dof_handler. */
     void
     reinit(const dealii::DoFHandler<dim> &dof_handler,
