@@ -25,13 +25,20 @@ import sys
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from speedup import columns  # noqa: E402  (the table's one parser)
 
-COLUMNS = ["transport", "assemble", "AMG setup", "CG", "AS warm"]
+COLUMNS = ["transport", "QP assembly", "assemble", "AMG setup", "CG",
+           "AS warm"]
 
 
 def parse(text, cells):
     """The COLUMNS of the row for @p cells of a sable-benchmark table."""
     row = columns(text).get(cells)
-    return None if row is None else list(row[:4]) + [row[5]]
+    return None if row is None else list(row[:5]) + [row[6]]
+
+
+def step(v):
+    """A step of a running simulation (without friction) from the COLUMNS:
+    transport + QP assembly + AS warm."""
+    return v[0] + v[1] + v[5]
 
 
 def spread(numerators, denominators):
@@ -84,7 +91,7 @@ def main():
                          "4096 * 4^k cells)" % (" ".join(cmd), a.cells))
             old = best.get((label, n), row)
             best[(label, n)] = [min(x, y) for x, y in zip(old, row)]
-            steps.setdefault((label, n), []).append(row[0] + row[4])
+            steps.setdefault((label, n), []).append(step(row))
     print("# %d cells: least of %d alternating rounds per build and rank count"
           % (a.cells, a.rounds))
     print("| build | ranks | " + " | ".join(COLUMNS) + " | step |")
@@ -94,10 +101,10 @@ def main():
             v = best[(label, n)]
             print("| %s | %d | " % (label, n) +
                   " | ".join("%.3g" % x for x in v) +
-                  " | %.3g |" % (v[0] + v[4]))
+                  " | %.3g |" % step(v))
     for label, _ in builds:
         one, two = best[(label, 1)], best[(label, 2)]
-        s = (one[0] + one[4]) / (two[0] + two[4])
+        s = step(one) / step(two)
         median, least, largest = spread(steps[(label, 1)], steps[(label, 2)])
         print("%s: speed-up %.2f, efficiency %.0f%%; per round: median %.2f "
               "(%.0f%%), %.2f to %.2f" % (label, s, 50 * s, median,
@@ -108,9 +115,9 @@ def main():
         print("%s as two independent serial copies: step %.3g, %.2f of the "
               "speed of one alone (a 2-rank speed-up of at most %.2f); per "
               "round: median %.2f, %.2f to %.2f"
-              % (label, copies[0] + copies[4],
-                 (one[0] + one[4]) / (copies[0] + copies[4]),
-                 2 * (one[0] + one[4]) / (copies[0] + copies[4]),
+              % (label, step(copies),
+                 (step(one)) / (step(copies)),
+                 2 * (step(one)) / (step(copies)),
                  *spread(steps[(label, 1)], steps[(label, 0)])))
 
 

@@ -5,6 +5,8 @@
 // n^dim cells it times, on the ranks it runs on:
 //   transport  one predictor and one correction/transport of the granular
 //              phase,
+//   QP assembly  the QP's matrix, right-hand side and diagonal from the
+//              predictor's system (once per step),
 //   Poisson    one AMG-preconditioned CG solve with the QP matrix A on the
 //              set where p > 0 (relative tolerance 1e-12): the floor for a
 //              QP step, split into the masked assembly, the AMG set-up and
@@ -173,10 +175,10 @@ namespace
     qp.reinit(dof_handler, geometry);
     const double dt = 1e-4;
 
-    const double t_predict = timed(world, r, [&] {
+    const double t_predict     = timed(world, r, [&] {
       granular.predict(geometry, exchange, state, dt, system);
     });
-    qp.assemble(system);
+    const double t_qp_assembly = timed(world, r, [&] { qp.assemble(system); });
     // The QP of the step before the timed warm one, kept: before each timed
     // warm solve the solver solves it again, so that every repetition starts
     // with the AMG hierarchy a running simulation has (the one of the last
@@ -323,9 +325,11 @@ namespace
     if (root)
       {
         std::printf(
-          "| %u | %.3g | %.3g + %.3g + %.3g = %.3g (%u) | %.3g (%u) | %.2f |",
+          "| %u | %.3g | %.3g | %.3g + %.3g + %.3g = %.3g (%u) | %.3g (%u) | "
+          "%.2f |",
           n_cells,
           t_predict + t_correct,
+          t_qp_assembly,
           t_assemble,
           t_setup,
           t_cg,
@@ -413,11 +417,11 @@ main(int argc, char **argv)
     std::printf(
       "# %uD packed bed (%s), %u rank(s)%s, grain cell weight %u, warm "
       "step %u; times in s (least of %u), memory summed over ranks\n"
-      "| cells | transport | Poisson: assemble + AMG setup + CG = total (CG "
-      "it) | AS warm (outer) | AS warm / Poisson | AS cold (outer) | AS cold nested "
-      "(fine outer) | Ipopt "
-      "(it) | Ipopt / Poisson | peak MB |\n"
-      "|---|---|---|---|---|---|---|---|---|---|\n",
+      "| cells | transport | QP assembly | Poisson: assemble + AMG setup + CG "
+      "= total (CG it) | AS warm (outer) | AS warm / Poisson | AS cold "
+      "(outer) | AS cold nested (fine outer) | Ipopt (it) | Ipopt / Poisson "
+      "| peak MB |\n"
+      "|---|---|---|---|---|---|---|---|---|---|---|\n",
       opt.dim,
       opt.geometry == "disc" ? "the half-filled drum at rest" : "box",
       Utilities::MPI::n_mpi_processes(world),

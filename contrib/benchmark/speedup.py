@@ -2,8 +2,9 @@
 """Speed-up from 1 to 2 ranks of one solid-pressure step, measured fairly on
 a machine whose speed drifts: runs sable-benchmark alternately on 1 and on 2
 ranks (--pairs times), takes the least time of every column over all runs of
-a rank count, and prints the speed-up of transport + AS warm (a step of a
-running simulation) and of the Poisson solve alone.
+a rank count, and prints the speed-up of transport + QP assembly + AS warm (a
+step of a running simulation, without friction) and of the Poisson solve
+alone.
 
     contrib/benchmark/speedup.py --benchmark build/sable-benchmark --max 512
 """
@@ -14,24 +15,25 @@ import sys
 
 
 def columns(text):
-    """cells -> (transport, assemble, AMG setup, CG, Poisson total, AS warm)
-    from a sable-benchmark table."""
+    """cells -> (transport, QP assembly, assemble, AMG setup, CG, Poisson
+    total, AS warm) from a sable-benchmark table."""
     out = {}
     for line in text.splitlines():
         f = [x.strip() for x in line.strip().strip("|").split("|")]
-        if len(f) < 4 or not f[0].isdigit():
+        if len(f) < 5 or not f[0].isdigit():
             continue
-        parts, total = f[2].split("=")
-        out[int(f[0])] = tuple([float(f[1])] +
+        parts, total = f[3].split("=")
+        out[int(f[0])] = tuple([float(f[1]), float(f[2])] +
                                [float(x) for x in parts.split("+")] +
                                [float(total.split("(")[0]),
-                                float(f[3].split("(")[0])])
+                                float(f[4].split("(")[0])])
     return out
 
 
 def rows(text):
-    """cells -> (transport, Poisson total, AS warm) from a benchmark table."""
-    return {k: (v[0], v[4], v[5]) for k, v in columns(text).items()}
+    """cells -> (transport + QP assembly, Poisson total, AS warm) from a
+    benchmark table."""
+    return {k: (v[0] + v[1], v[5], v[6]) for k, v in columns(text).items()}
 
 
 def main():

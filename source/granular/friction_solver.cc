@@ -137,6 +137,7 @@ namespace Sable
       {
         geometry.make_sparsity(sparsity);
         matrix.reinit(sparsity);
+        entries = geometry.locate_entries(matrix);
       }
     else
       {
@@ -703,10 +704,10 @@ namespace Sable
               coefficient(bound[i], f.distance, face_slip[i], face_rate[i]);
             diag[f.a] += T;
             diag[f.b] += T;
-            if (cells[f.a].owned)
-              matrix.add(cells[f.a].dof, cells[f.b].dof, -T);
-            if (cells[f.b].owned)
-              matrix.add(cells[f.b].dof, cells[f.a].dof, -T);
+            if (entries.ab[i])
+              *entries.ab[i] -= T;
+            if (entries.ba[i])
+              *entries.ba[i] -= T;
           }
         // Walls act on the tangential slip only: implicit in the whole
         // relative velocity with the normal part put back (the projection
@@ -726,16 +727,16 @@ namespace Sable
             force[f.a] += k * (vw + (rel * f.normal) * f.normal);
           }
         // (The rows not coupled get b = 0: as padding rows of the system
-        // they then neither enter CG's tolerance, |b|, nor need iterations.)
+        // they then neither enter CG's tolerance, |b|, nor need iterations.
+        // Only owned rows are written: nothing to send, no compress.)
         for (unsigned int c = 0; c < n; ++c)
           if (cells[c].owned)
             {
-              matrix.add(cells[c].dof, cells[c].dof, diag[c]);
-              const bool solved = coupled.begin()[cells[c].position] > 0.5;
+              *entries.diagonal[c] = diag[c];
+              const bool solved    = coupled.begin()[cells[c].position] > 0.5;
               for (unsigned int d = 0; d < dim; ++d)
                 rhs[d].begin()[cells[c].position] = solved ? force[c][d] : 0.;
             }
-        matrix.compress(VectorOperation::add);
         for (unsigned int d = 0; d < dim; ++d)
           rhs[d].compress(VectorOperation::insert);
         system.reinit(matrix, rows, coupled);

@@ -5,6 +5,7 @@
 
 #include <sable/mesh/finite_volume_geometry.h>
 
+#include <Epetra_CrsMatrix.h>
 #include <algorithm>
 
 namespace Sable
@@ -315,6 +316,50 @@ namespace Sable
           sparsity.add(cells[f.b].dof, cells[f.a].dof);
       }
     sparsity.compress();
+  }
+
+  template <int dim>
+  typename FiniteVolumeGeometry<dim>::MatrixEntries
+  FiniteVolumeGeometry<dim>::locate_entries(
+    TrilinosWrappers::SparseMatrix &matrix) const
+  {
+    const Epetra_CrsMatrix &e = matrix.trilinos_matrix();
+    // The entry (row, column) of an owned row, by global indices.
+    const auto entry = [&](const types::global_dof_index row,
+                           const types::global_dof_index column) {
+      const int r = e.LRID(static_cast<int>(row));
+      const int c = e.LCID(static_cast<int>(column));
+      int       n = 0;
+      double   *values;
+      int      *columns;
+      AssertThrow(r >= 0 && c >= 0 &&
+                    e.ExtractMyRowView(r, n, values, columns) == 0,
+                  ExcMessage("locate_entries: no row or column for an entry "
+                             "of the matrix"));
+      for (int k = 0; k < n; ++k)
+        if (columns[k] == c)
+          return values + k;
+      AssertThrow(false,
+                  ExcMessage("locate_entries: an entry is not in the "
+                             "matrix's pattern"));
+      return static_cast<double *>(nullptr);
+    };
+    MatrixEntries entries;
+    entries.ab.assign(interior_faces.size(), nullptr);
+    entries.ba.assign(interior_faces.size(), nullptr);
+    for (unsigned int i = 0; i < interior_faces.size(); ++i)
+      {
+        const auto &f = interior_faces[i];
+        if (cells[f.a].owned)
+          entries.ab[i] = entry(cells[f.a].dof, cells[f.b].dof);
+        if (cells[f.b].owned)
+          entries.ba[i] = entry(cells[f.b].dof, cells[f.a].dof);
+      }
+    entries.diagonal.assign(cells.size(), nullptr);
+    for (unsigned int c = 0; c < cells.size(); ++c)
+      if (cells[c].owned)
+        entries.diagonal[c] = entry(cells[c].dof, cells[c].dof);
+    return entries;
   }
 
   template <int dim>

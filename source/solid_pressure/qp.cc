@@ -3,6 +3,7 @@
 
 #include <sable/solid_pressure/qp.h>
 
+#include <Epetra_CrsMatrix.h>
 #include <map>
 #include <vector>
 
@@ -24,6 +25,7 @@ namespace Sable
     rhs.reinit(geometry->owned_dofs, communicator);
     volume_scale.reinit(geometry->owned_dofs, communicator);
     diagonal.reinit(geometry->owned_dofs, communicator);
+    entries = geometry->locate_entries(matrix);
     make_coarsenings(dof_handler);
   }
 
@@ -96,11 +98,10 @@ namespace Sable
 
   template <int dim>
   void
-  QuadraticProgram<dim>::fill(TrilinosWrappers::SparseMatrix &m) const
+  QuadraticProgram<dim>::fill()
   {
     const auto &cells = geometry->cells;
-    m                 = 0;
-
+    matrix            = 0;
     std::vector<double> diag(cells.size(), 0.);
     for (unsigned int i = 0; i < geometry->interior_faces.size(); ++i)
       {
@@ -110,23 +111,22 @@ namespace Sable
           continue;
         diag[f.a] += T;
         diag[f.b] += T;
-        if (cells[f.a].owned)
-          m.add(cells[f.a].dof, cells[f.b].dof, -T);
-        if (cells[f.b].owned)
-          m.add(cells[f.b].dof, cells[f.a].dof, -T);
+        if (entries.ab[i])
+          *entries.ab[i] -= T;
+        if (entries.ba[i])
+          *entries.ba[i] -= T;
       }
     for (unsigned int j = 0; j < geometry->boundary_faces.size(); ++j)
       diag[geometry->boundary_faces[j].a] +=
         system->boundary_transmissibility[j];
 
+    // (Only owned rows are written: nothing to send, no compress.)
     for (unsigned int c = 0; c < cells.size(); ++c)
       if (cells[c].owned)
-        m.add(cells[c].dof,
-              cells[c].dof,
-              // An isolated empty cell has no coupling: a diagonal of the
-              // right scale makes p = 0 its unique answer.
-              diag[c] > 0 ? diag[c] : cells[c].volume / p_ref);
-    m.compress(VectorOperation::add);
+        *entries.diagonal[c] =
+          // An isolated empty cell has no coupling: a diagonal of the
+          // right scale makes p = 0 its unique answer.
+          diag[c] > 0 ? diag[c] : cells[c].volume / p_ref;
   }
 
   template <int dim>
@@ -134,14 +134,18 @@ namespace Sable
   QuadraticProgram<dim>::assemble(const PressureSystem<dim> &system_)
   {
     system = &system_;
-    fill(matrix);
-    for (const auto &c : geometry->cells)
-      if (c.owned)
-        {
-          rhs[c.dof]          = system->rhs[&c - geometry->cells.data()];
-          volume_scale[c.dof] = c.volume * phi_max;
-          diagonal[c.dof]     = matrix.diag_element(c.dof);
-        }
+    fill();
+    double *const b = rhs.begin(), *const v = volume_scale.begin(),
+                  *const a = diagonal.begin();
+    for (unsigned int c = 0; c < geometry->cells.size(); ++c)
+      {
+        const auto &cell = geometry->cells[c];
+        if (!cell.owned)
+          continue;
+        b[cell.position] = system->rhs[c];
+        v[cell.position] = cell.volume * phi_max;
+        a[cell.position] = *entries.diagonal[c];
+      }
     rhs.compress(VectorOperation::insert);
     volume_scale.compress(VectorOperation::insert);
     diagonal.compress(VectorOperation::insert);

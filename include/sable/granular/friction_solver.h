@@ -350,6 +350,8 @@ namespace Sable
     double                                    linear_tolerance = 1e-8;
     dealii::TrilinosWrappers::SparsityPattern sparsity;
     dealii::TrilinosWrappers::SparseMatrix    matrix;
+    /** Where the face form's passes write into matrix. */
+    typename FiniteVolumeGeometry<dim>::MatrixEntries entries;
     /** The strain-rate form's operator. */
     StrainRateOperator<dim> strain_rate;
     /** matrix on the cells that friction couples (the others keep v*). */

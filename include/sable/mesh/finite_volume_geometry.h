@@ -5,6 +5,7 @@
 #include <deal.II/base/point.h>
 #include <deal.II/base/tensor.h>
 #include <deal.II/dofs/dof_handler.h>
+#include <deal.II/lac/trilinos_sparse_matrix.h>
 #include <deal.II/lac/trilinos_sparsity_pattern.h>
 
 #include <sable/mesh/geometry.h>
@@ -88,6 +89,23 @@ namespace Sable
      */
     void
     make_sparsity(dealii::TrilinosWrappers::SparsityPattern &sparsity) const;
+
+    /**
+     * Where a face-by-face assembly into a matrix of make_sparsity()'s
+     * pattern writes: for each interior face its entries (a, b) and (b, a)
+     * (null where the row is not owned), for each cell its diagonal (null
+     * for a ghost). Writing through them costs no map lookup or row search
+     * per entry, as an add by global indices does (a cost that grows with
+     * the mesh); they stay valid until the matrix is reinitialised.
+     */
+    struct MatrixEntries
+    {
+      std::vector<double *> ab, ba, diagonal;
+    };
+
+    /** The entries of @p matrix (of make_sparsity()'s pattern). */
+    MatrixEntries
+    locate_entries(dealii::TrilinosWrappers::SparseMatrix &matrix) const;
 
     /**
      * The part of the centroid distance of face @p f on the side of cell

@@ -89,11 +89,14 @@ namespace Sable
     void
     make_coarsenings(const dealii::DoFHandler<dim> &dof_handler);
 
+    /** Write A into matrix, through its entries' storage. */
     void
-    fill(dealii::TrilinosWrappers::SparseMatrix &m) const;
+    fill();
 
     dealii::TrilinosWrappers::SparsityPattern sparsity;
     const PressureSystem<dim>                *system = nullptr;
+    /** Where fill() writes (FiniteVolumeGeometry::locate_entries()). */
+    typename FiniteVolumeGeometry<dim>::MatrixEntries entries;
   };
 
   /**
