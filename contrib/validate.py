@@ -526,18 +526,21 @@ def drum(args):
     def mesh(level):
         # Levels 0 and 1 are uniform (1280 and 5120 cells). From level 2 on
         # the mesh is adaptive: level-0 cells in the bed, refined to 4 +
-        # level where it shears (the flowing layer) and at the free surface
-        # (uniform level 2, 20480 cells, costs about five hours of one core
-        # for the sweep).
+        # level where the grains' strain rate is (the flowing layer, not
+        # the bed's rigid rotation) and at the free surface (uniform level
+        # 2, 20480 cells, costs about five hours of one core for the
+        # sweep). The thresholds: the finest cells wherever the shear rate
+        # exceeds about 0.9/s (doc/theory.md, Level 2, adaptive: coarser
+        # thresholds left the angle up to 1.5 deg above uniform level 2).
         if level < 2:
             return ["Mesh refinement/Initial global refinement=%d" % (4 + level)]
         return ["Mesh refinement/Initial global refinement=4",
                 "Mesh refinement/Minimum level=4",
                 "Mesh refinement/Maximum level=%d" % (4 + level),
                 "Mesh refinement/Initial adaptive refinement=%d" % level,
-                "Mesh refinement/Criteria=shear, free surface",
-                "Mesh refinement/Refinement threshold=0.01",
-                "Mesh refinement/Coarsening threshold=0.002",
+                "Mesh refinement/Criteria=strain rate, free surface",
+                "Mesh refinement/Refinement threshold=0.0016",
+                "Mesh refinement/Coarsening threshold=0.0005",
                 "Mesh refinement/Time steps between refinement=10"]
 
     jobs = []
@@ -618,8 +621,10 @@ def drum(args):
                      "flatness is the rms distance of the surface cells from it "
                      "over the window radius. Levels 0 and 1 are uniform; level "
                      "2 is adaptive (level-0 cells in the bed, refined to "
-                     "level 6 where it shears and at the free surface, every 10 "
-                     "steps) and is checked against a uniform level-2 run at Fr "
+                     "level 6 where the grains' strain rate exceeds about 0.9/s "
+                     "and at the free surface, every 10 steps; criteria strain "
+                     "rate and free surface, thresholds 0.0016 and 0.0005) "
+                     "and is checked against a uniform level-2 run at Fr "
                      "= 1e-3 (doc/theory.md, Level 2, adaptive). The time step is "
                      "the prm's (at "
                      "most 2e-3 s); at the smallest Fr and dt = 5e-4 s the "
