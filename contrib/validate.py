@@ -526,8 +526,8 @@ def drum(args):
     def mesh(level):
         # Levels 0 and 1 are uniform (1280 and 5120 cells). From level 2 on
         # the mesh is adaptive: level-0 cells in the bed, refined to 4 +
-        # level where the grains' strain rate is (the flowing layer, not
-        # the bed's rigid rotation) and at the free surface (uniform level
+        # level where the grains' strain rate is high (the flowing layer,
+        # not the bed's rigid rotation) and at the free surface (uniform level
         # 2, 20480 cells, costs about five hours of one core for the
         # sweep). The thresholds: the finest cells wherever the shear rate
         # exceeds about 0.9/s (doc/theory.md, Level 2, adaptive: coarser

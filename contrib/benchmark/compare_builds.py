@@ -3,8 +3,10 @@
 a machine whose speed drifts: runs every build on 1 and on 2 ranks in turn,
 --rounds times (the order of the builds reversed every other round), and
 prints the least time of every column per build and rank count, with the
-1 -> 2 rank speed-up of a step: the least transport plus the least AS warm
-time (possibly from different runs, as in speedup.py), and the median and
+1 -> 2 rank speed-up of a step: the least transport, QP assembly and AS warm
+times summed (possibly from different runs, as in speedup.py; a build older
+than the column "QP assembly" did not time it, counts it as 0 and so is not
+comparable), and the median and
 range of the speed-ups of the rounds (each a 1-rank and a 2-rank run seconds
 apart, in one phase of the machine). With --ceiling, every
 round also runs the first build named as two independent serial copies side

@@ -16,17 +16,26 @@ import sys
 
 def columns(text):
     """cells -> (transport, QP assembly, assemble, AMG setup, CG, Poisson
-    total, AS warm) from a sable-benchmark table."""
+    total, AS warm) from a sable-benchmark table, by the names in its header
+    row. A table of a build before the column "QP assembly" gives it as 0
+    (such a build did not time the QP's assembly: its steps are shorter)."""
     out = {}
+    names = None
     for line in text.splitlines():
         f = [x.strip() for x in line.strip().strip("|").split("|")]
-        if len(f) < 5 or not f[0].isdigit():
+        if f and f[0] == "cells":
+            names = f
             continue
-        parts, total = f[3].split("=")
-        out[int(f[0])] = tuple([float(f[1]), float(f[2])] +
+        if names is None or len(f) != len(names) or not f[0].isdigit():
+            continue
+        cell = dict(zip(names, f))
+        poisson = next(v for k, v in cell.items() if k.startswith("Poisson:"))
+        parts, total = poisson.split("=")
+        out[int(f[0])] = tuple([float(cell["transport"]),
+                                float(cell.get("QP assembly", 0.))] +
                                [float(x) for x in parts.split("+")] +
                                [float(total.split("(")[0]),
-                                float(f[4].split("(")[0])])
+                                float(cell["AS warm (outer)"].split("(")[0])])
     return out
 
 

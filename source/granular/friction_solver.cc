@@ -156,9 +156,10 @@ namespace Sable
   template <int dim>
   bool
   FrictionSolver<dim>::has_wall_friction(
-    const dealii::types::boundary_id id) const
+    const typename FiniteVolumeGeometry<dim>::BoundaryFace &f) const
   {
-    return bc->no_slip(id) ? bulk : bc->wall_friction(id) > 0;
+    return f.kind == BoundaryKind::wall &&
+           (bc->no_slip(f.id) ? bulk : bc->wall_friction(f.id) > 0);
   }
 
   template <int dim>
@@ -210,7 +211,7 @@ namespace Sable
             {
               const unsigned int j = geometry.cell_bfaces[k];
               const auto        &f = geometry.boundary_faces[j];
-              if (!has_wall_friction(f.id))
+              if (!has_wall_friction(f))
                 continue;
               sum[f.face_no / 2] += wall_rate[j];
               ++count[f.face_no / 2];

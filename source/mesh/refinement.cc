@@ -97,12 +97,12 @@ namespace Sable
     }
   };
 
-  /**
-   * The velocity scale sqrt(|g| H) of the flow criteria, from p_ref =
-   * phi_max (rho_s - rho_f) |g| H (which saves asking the geometry for H).
-   */
   namespace
   {
+    /**
+     * The velocity scale sqrt(|g| H) of the flow criteria, from p_ref =
+     * phi_max (rho_s - rho_f) |g| H (which saves asking the geometry for H).
+     */
     double
     velocity_scale(const RunParameters &run, const double p_ref)
     {

@@ -200,9 +200,9 @@ namespace Sable
   namespace
   {
     /**
-     * The cell data: phi, v (dim), p, d(phi)/dt per active cell. Only
-     * serialised (the mesh does not change between save and load), so the
-     * default strategies never act.
+     * The cell data of pack_fields() per active cell, serialised or moved by
+     * a repartition (the mesh itself does not change, so the default
+     * refinement and coarsening strategies never act).
      */
     template <int dim>
     using FieldTransfer =
@@ -328,7 +328,11 @@ namespace Sable
                            "or for dimension " +
                            std::to_string(dimension) + ", not " +
                            std::to_string(dim) + "."));
-    saved_ranks         = ranks;
+    saved_ranks = ranks;
+    // (The partition of the friction files depends on the grain weight.)
+    unsigned int weight = refinement.grain_cell_weight;
+    archive     &weight;
+    saved_grain_weight  = weight;
     bool     with_fluid = fluid.enabled();
     archive &with_fluid;
     AssertThrow(with_fluid == fluid.enabled(),
@@ -454,11 +458,13 @@ namespace Sable
     restore_friction_rates(rates);
 
     // Friction's warm start exactly as the writer left it, on the same
-    // number of ranks, where the repartition by grains gives the writer's
-    // partition again; otherwise from the cell fields, its cell means.
+    // number of ranks with the same grain weight, where the repartition by
+    // grains gives the writer's partition again; otherwise from the cell
+    // fields, its cell means.
     const unsigned int ranks = Utilities::MPI::n_mpi_processes(comm);
     repartition_by_grains();
-    if (saved_ranks == ranks)
+    if (saved_ranks == ranks &&
+        (ranks == 1 || saved_grain_weight == refinement.grain_cell_weight))
       {
         std::ifstream file(
           directory + "/rank-" +
@@ -472,7 +478,9 @@ namespace Sable
       }
     else
       pcout << "  checkpoint: written on " << saved_ranks
-            << " rank(s), resumed on " << ranks
+            << " rank(s) with grain cell weight " << saved_grain_weight
+            << ", resumed on " << ranks << " with "
+            << refinement.grain_cell_weight
             << ": the friction warm start is taken from its cell means"
             << std::endl;
     last_checkpoint_step = state.step;

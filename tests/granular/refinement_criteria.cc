@@ -8,7 +8,9 @@
 //   about a point off the origin and on a uniform dilation, where "shear"
 //   sees the rotation's jumps Omega h (a drum's bed that turns with the
 //   wall);
-// - a cell without grains gets zero.
+// - with half the cells empty (their velocity another field), every packed
+//   cell still gives the shear's exact value (empty neighbours do not
+//   count) and the empty cells zero.
 // (The meshes are those of the solid-pressure tests.)
 #include <sable/mesh/refinement.h>
 
@@ -97,22 +99,29 @@ namespace
     dilation =
       worst(strain_rate->indicator(geometry, state, run, p_ref), relative);
 
-    // The shear again, with the cells right of the centre empty.
+    // The shear again, with the cells right of the centre empty and moving
+    // otherwise: the packed cells must not see them.
     B       = 0;
     B[0][1] = gamma;
     set_field(B);
     for (unsigned int c = 0; c < cells.size(); ++c)
       if (cells[c].centroid[0] > (disc ? 0. : 0.5))
-        state.phi[c] = 0;
-    const auto   e_half   = strain_rate->indicator(geometry, state, run, p_ref);
-    const double in_empty = worst(e_half, [&](const unsigned int c, double e) {
-      return state.phi[c] > 0 ? 0. : std::abs(e);
-    });
+        {
+          state.phi[c]      = 0;
+          state.velocity[c] = Tensor<1, 2>({100., -50.});
+        }
+    const auto   e_half = strain_rate->indicator(geometry, state, run, p_ref);
+    const double half_error =
+      worst(e_half, [&](const unsigned int c, double e) {
+        const double exact = gamma * cells[c].h / speed;
+        return state.phi[c] > 0 ? std::abs(e - exact) / exact : std::abs(e);
+      });
 
-    const bool exact = shear_error < 1e-12, invariant = rotation < 1e-12,
-               dilation_free =
-                 dilation<1e-12, shear_sees = shear_on_rotation> 0.5,
-               empty = in_empty == 0;
+    const bool exact         = shear_error < 1e-12;
+    const bool invariant     = rotation < 1e-12;
+    const bool dilation_free = dilation < 1e-12;
+    const bool shear_sees    = shear_on_rotation > 0.5;
+    const bool empty         = half_error < 1e-12;
     out << (disc ? "disc" : "box with hanging nodes") << ":\n"
         << "  strain rate on a simple shear: h gamma / sqrt(|g| H) within "
            "1e-12: "
@@ -124,7 +133,8 @@ namespace
         << (dilation_free ? "yes" : "no") << '\n'
         << "  shear on the rotation at least 0.5 Omega h / sqrt(|g| H): "
         << (shear_sees ? "yes" : "no") << '\n'
-        << "  strain rate zero in the cells without grains: "
+        << "  half the cells empty (and moving otherwise): the same on every "
+           "packed cell within 1e-12, zero in the empty ones: "
         << (empty ? "yes" : "no") << '\n';
     AssertThrow(exact && invariant && dilation_free && shear_sees && empty,
                 ExcMessage("refinement criteria: shear error " +
@@ -132,7 +142,7 @@ namespace
                            std::to_string(rotation) + ", dilation " +
                            std::to_string(dilation) + ", shear on rotation " +
                            std::to_string(shear_on_rotation) +
-                           ", in empty cells " + std::to_string(in_empty)));
+                           ", half-empty error " + std::to_string(half_error)));
   }
 } // namespace
 

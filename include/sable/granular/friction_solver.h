@@ -175,7 +175,8 @@ namespace Sable
      * its children's). Sized to the geometry's cells:
      * - fields[d], d < dim: the lagged shear rate on the cell's axis d,
      *   the face form's mean over the cell's interior faces of that axis
-     *   (face number / 2), or the strain-rate form's rate sqrt(2 D':D');
+     *   (face number / 2; an axis without interior faces takes the mean
+     *   over all of them), or the strain-rate form's rate sqrt(2 D':D');
      * - fields[dim + d]: the mean slip rate of the cell's walls with
      *   friction on axis d, and fields[2 dim + d] 1 where it has such a
      *   wall (0 elsewhere), so that a coarsened cell's rate is their
@@ -210,11 +211,12 @@ namespace Sable
 
   private:
     /**
-     * Whether walls with boundary id @p id carry friction: a Coulomb wall
-     * with mu_w > 0, or a rough (no-slip) wall when there is bulk friction.
+     * Whether boundary face @p f carries friction: a wall, Coulomb with
+     * mu_w > 0, or rough (no-slip) when there is bulk friction.
      */
     bool
-    has_wall_friction(const dealii::types::boundary_id id) const;
+    has_wall_friction(
+      const typename FiniteVolumeGeometry<dim>::BoundaryFace &f) const;
 
     /** The pass of a stick-slip iteration: what changed in it. */
     struct PassChange

@@ -95,7 +95,8 @@ namespace Sable
     /**
      * Friction's warm start from the cell fields of
      * FrictionSolver::store_rates() on the current mesh and partition (their
-     * owned entries; the ghosts are updated here).
+     * owned entries; the ghosts of the dim bulk fields are updated here, a
+     * wall reads only its own, owned cell).
      */
     void
     restore_friction_rates(std::vector<std::vector<double>> &rates);
@@ -196,9 +197,11 @@ namespace Sable
 
     CheckpointParameters                 checkpoint_parameters;
     std::unique_ptr<CheckpointDirectory> checkpoints;
-    unsigned int                         checkpoints_written  = 0;
-    unsigned int                         saved_ranks          = 0;
-    double                               last_checkpoint_wall = 0;
+    unsigned int                         checkpoints_written = 0;
+    unsigned int                         saved_ranks         = 0;
+    /** The grain cell weight of the checkpoint's writer. */
+    unsigned int saved_grain_weight   = 0;
+    double       last_checkpoint_wall = 0;
     /** Step of the last checkpoint written or resumed from (-1: none). */
     long last_checkpoint_step = -1;
     /** The time step factor after failed steps (1: none). */
