@@ -80,7 +80,8 @@ CASES = {
         adaptive=[(1, 3, 10, "free surface"), (1, 3, 5, "free surface"),
                   (1, 3, 10, "free surface, shear"),
                   (1, 3, 5, "free surface, shear"),
-                  (2, 3, 5, "free surface, shear")],
+                  (2, 3, 5, "free surface, shear"),
+                  (1, 3, 5, "free surface, strain rate")],
         error="relative L1 distance of the deposit profile A(x) = "
               "int phi_s/phi_max dy from the uniform level-4 run at t = 0.4 s",
         notes="With the free-surface criterion alone the adaptive runs "
@@ -91,7 +92,9 @@ CASES = {
               "is less accurate than those with minimum level 1, with twice "
               "the cells; not explained yet (a guess: more cells cross the "
               "level-2/3 boundary back and forth, and each coarsening "
-              "averages the momentum).",
+              "averages the momentum). The strain-rate criterion, shear "
+              "without the rigid rotation, does about what shear does here "
+              "(the collapse has little rotation to leave out).",
     ),
 }
 
@@ -198,6 +201,8 @@ def main():
                     short = (r[1].replace("levels ", "").replace(", every ", "/")
                              .replace(" steps", "")
                              .replace(" (free surface, shear)", " FS+shear")
+                             .replace(" (free surface, strain rate)",
+                                      " FS+strain")
                              .replace(" (free surface)", " FS"))
                     ax[i].annotate(short, (r[3][key], r[3]["error"]),
                                    fontsize=7, xytext=(3, 3),
