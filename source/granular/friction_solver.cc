@@ -705,10 +705,7 @@ namespace Sable
               coefficient(bound[i], f.distance, face_slip[i], face_rate[i]);
             diag[f.a] += T;
             diag[f.b] += T;
-            if (entries.ab[i])
-              *entries.ab[i] -= T;
-            if (entries.ba[i])
-              *entries.ba[i] -= T;
+            entries.couple(i, T);
           }
         // Walls act on the tangential slip only: implicit in the whole
         // relative velocity with the normal part put back (the projection

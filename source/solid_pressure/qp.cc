@@ -111,10 +111,7 @@ namespace Sable
           continue;
         diag[f.a] += T;
         diag[f.b] += T;
-        if (entries.ab[i])
-          *entries.ab[i] -= T;
-        if (entries.ba[i])
-          *entries.ba[i] -= T;
+        entries.couple(i, T);
       }
     for (unsigned int j = 0; j < geometry->boundary_faces.size(); ++j)
       diag[geometry->boundary_faces[j].a] +=

@@ -101,6 +101,20 @@ namespace Sable
     struct MatrixEntries
     {
       std::vector<double *> ab, ba, diagonal;
+
+      /**
+       * Add the coupling -T of interior face @p i to its entries (a, b) and
+       * (b, a), where they are owned: T (e_a - e_b)(e_a - e_b)^T without
+       * its diagonal part, which the caller sums per cell.
+       */
+      void
+      couple(const unsigned int i, const double T) const
+      {
+        if (ab[i])
+          *ab[i] -= T;
+        if (ba[i])
+          *ba[i] -= T;
+      }
     };
 
     /** The entries of @p matrix (of make_sparsity()'s pattern). */
