@@ -361,18 +361,26 @@ namespace Sable
     const auto   nfaces = geometry.interior_faces.size();
     const auto   nbf    = geometry.boundary_faces.size();
 
-    u_pred.assign(nfaces, 0.);
-    surface.assign(nfaces, 0.);
-    flux_pred.assign(nfaces, 0.);
-    weight.assign(nfaces, 0.);
-    distance.assign(nfaces, 1.);
+    // The face loops below write every entry of the per-face arrays (also
+    // the defaults of the faces they skip): filling them first as well was
+    // a sweep over memory per array, a tenth of the predictor on a large
+    // mesh (doc/performance.md).
+    u_pred.resize(nfaces);
+    surface.resize(nfaces);
+    flux_pred.resize(nfaces);
+    weight.resize(nfaces);
+    distance.resize(nfaces);
+    system.interior_transmissibility.resize(nfaces);
+    relax.resize(nfaces);
+    fluid_push.resize(nfaces);
+    face_phi.resize(nfaces);
     bu_pred.assign(nbf, 0.);
     bflux_pred.assign(nbf, 0.);
-    system.interior_transmissibility.assign(nfaces, 0.);
     system.boundary_transmissibility.assign(nbf, 0.);
-    relax.assign(nfaces, 1.);
-    fluid_push.assign(nfaces, 0.);
     brelax.assign(nbf, 1.);
+    // What each cell sends in the predictor (upwind, before the positivity
+    // scaling), summed by the face loops as they go.
+    cell_outflow.assign(cells.size(), 0.);
     touched.resize(cells.size());
     for (unsigned int c = 0; c < cells.size(); ++c)
       touched[c] = state.phi[c] > 0;
@@ -403,12 +411,21 @@ namespace Sable
         // Traces of grains on both sides: nothing to move (and nothing to
         // divide by).
         if (pmax <= empty)
-          continue;
+          {
+            u_pred[i]     = 0;
+            flux_pred[i]  = 0;
+            distance[i]   = 1;
+            relax[i]      = 1;
+            fluid_push[i] = 0;
+            continue;
+          }
         touched[f.a] = touched[f.b] = 1;
         // Mass-weighted face velocity plus gravity as the difference of
         // g.x between the centroids.
         const Tensor<1, dim> v = (pa * v0[f.a] + pb * v0[f.b]) / (pa + pb);
         double               u = f.normal * v + dt * (gravity * f.direction);
+        relax[i]               = 1;
+        fluid_push[i]          = 0;
         if (forcing)
           {
             // Implicit drag toward the fluid, mass-weighted like v, and the
@@ -435,6 +452,7 @@ namespace Sable
         const double up = (u > 0 ? pa : pb);
         u_pred[i]       = u;
         flux_pred[i]    = up * u * f.area;
+        cell_outflow[flux_pred[i] > 0 ? f.a : f.b] += std::abs(flux_pred[i]);
         // Ghost-fluid free surface: between a cell that bears load (p_s > 0
         // in the last step) and one that does not, p_s = 0 holds at the
         // surface inside the unloaded cell, at the height its fill gives
@@ -492,57 +510,60 @@ namespace Sable
                               (bc->inflow_velocity * f.normal) * f.area;
               break;
           }
+        if (bflux_pred[j] > 0)
+          cell_outflow[f.a] += bflux_pred[j];
       }
 
     // Positivity: no cell may send more in the predictor than it holds
     // (upwind transport alone guarantees it only for CFL <= 1/(2 dim)). The
     // outflows of a donor are scaled down together; done before the QP, so
     // the constraint still acts on exactly the fluxes that are transported.
-    std::vector<double> factor(cells.size(), 1.);
-    {
-      std::vector<double> out(cells.size(), 0.);
-      for (unsigned int i = 0; i < nfaces; ++i)
-        out[flux_pred[i] > 0 ? geometry.interior_faces[i].a :
-                               geometry.interior_faces[i].b] +=
-          std::abs(flux_pred[i]);
-      for (unsigned int j = 0; j < nbf; ++j)
-        if (bflux_pred[j] > 0)
-          out[geometry.boundary_faces[j].a] += bflux_pred[j];
-      for (unsigned int c = 0; c < cells.size(); ++c)
-        {
-          // (A round-off negative content sends nothing.)
-          const double content = std::max(state.phi[c], 0.) * cells[c].volume;
-          if (cells[c].owned && out[c] > 0 && dt * out[c] > content)
-            factor[c] = content / (dt * out[c]);
-        }
-      exchange.update(factor);
-      for (unsigned int i = 0; i < nfaces; ++i)
-        flux_pred[i] *= factor[flux_pred[i] > 0 ? geometry.interior_faces[i].a :
-                                                  geometry.interior_faces[i].b];
-      for (unsigned int j = 0; j < nbf; ++j)
-        if (bflux_pred[j] > 0)
-          bflux_pred[j] *= factor[geometry.boundary_faces[j].a];
-    }
-
-    // The upwind material's phi_s on each face: the upwind cell's value, or
-    // with a reconstruction the face value the limited flux below carries.
-    face_phi.assign(nfaces, 0.);
+    auto &factor = positivity_factor;
+    factor.assign(cells.size(), 1.);
+    for (unsigned int c = 0; c < cells.size(); ++c)
+      {
+        // (A round-off negative content sends nothing.)
+        const double content = std::max(state.phi[c], 0.) * cells[c].volume;
+        const double out     = cell_outflow[c];
+        if (cells[c].owned && out > 0 && dt * out > content)
+          factor[c] = content / (dt * out);
+      }
+    exchange.update(factor);
+    // The same sweep sets the upwind material's phi_s on each face: the
+    // upwind cell's value, or with a reconstruction the face value the
+    // limited flux below carries.
     for (unsigned int i = 0; i < nfaces; ++i)
       {
         const auto &f = geometry.interior_faces[i];
-        face_phi[i]   = state.phi[u_pred[i] > 0 ? f.a : f.b];
+        flux_pred[i] *= factor[flux_pred[i] > 0 ? f.a : f.b];
+        face_phi[i] = state.phi[u_pred[i] > 0 ? f.a : f.b];
       }
+    for (unsigned int j = 0; j < nbf; ++j)
+      if (bflux_pred[j] > 0)
+        bflux_pred[j] *= factor[geometry.boundary_faces[j].a];
+
     if (reconstruction != Reconstruction::constant)
       limit_reconstructed_fluxes(geometry, exchange, state.phi, factor, dt);
 
+    net_outflow.assign(cells.size(), 0.);
     for (unsigned int i = 0; i < nfaces; ++i)
       {
         const auto  &f    = geometry.interior_faces[i];
         const double pa   = state.phi[f.a];
         const double pb   = state.phi[f.b];
         const double pmax = std::max(pa, pb);
+        // (Summed face by face in the order of each cell's own list of
+        // faces, so the same sums as net_predicted_outflow() gives, to the
+        // bit, without a second sweep over the faces.)
+        net_outflow[f.a] += flux_pred[i];
+        net_outflow[f.b] -= flux_pred[i];
         if (pmax <= empty)
-          continue;
+          {
+            surface[i]                          = 0;
+            weight[i]                           = 0;
+            system.interior_transmissibility[i] = 0;
+            continue;
+          }
         const double u = u_pred[i];
         // The upwind cell's phi_s, and what the flux carries of it (the
         // same without a reconstruction).
@@ -566,6 +587,9 @@ namespace Sable
           dt * dt * f.area * weight[i] / distance[i];
       }
 
+    for (unsigned int j = 0; j < nbf; ++j)
+      net_outflow[geometry.boundary_faces[j].a] += bflux_pred[j];
+
     // phi~ and b on the owned cells.
     system.rhs.assign(cells.size(), 0.);
     system.predicted_phi.assign(cells.size(), 0.);
@@ -580,9 +604,8 @@ namespace Sable
             system.rhs[c]           = V * (state.phi[c] - run.phi_max);
             continue;
           }
-        system.predicted_phi[c] =
-          state.phi[c] - dt * net_predicted_outflow(geometry, c) / V;
-        system.rhs[c] = V * (system.predicted_phi[c] - run.phi_max);
+        system.predicted_phi[c] = state.phi[c] - dt * net_outflow[c] / V;
+        system.rhs[c]           = V * (system.predicted_phi[c] - run.phi_max);
       }
   }
 
@@ -600,16 +623,24 @@ namespace Sable
     const auto  &p     = state.pressure;
 
     // Corrected fluxes and the final velocity of the material on each face.
-    flux = flux_pred;
-    std::vector<double> du(u_pred.size(), 0.), u_material(u_pred.size(), 0.);
-    for (unsigned int i = 0; i < flux.size(); ++i)
+    // (Every entry written by the loop: no copy or fill beforehand.)
+    const auto nfaces = flux_pred.size();
+    flux.resize(nfaces);
+    du.resize(nfaces);
+    u_material.resize(nfaces);
+    for (unsigned int i = 0; i < nfaces; ++i)
       {
         const auto  &f    = geometry.interior_faces[i];
         const double pmax = std::max(state.phi[f.a], state.phi[f.b]);
         if (pmax <= empty)
-          continue;
+          {
+            flux[i]       = flux_pred[i];
+            du[i]         = 0;
+            u_material[i] = 0;
+            continue;
+          }
         const double dp = -dt * (p[f.b] - p[f.a]) / (rho * pmax * distance[i]);
-        flux[i] += weight[i] * rho * pmax * dp * f.area;
+        flux[i]         = flux_pred[i] + weight[i] * rho * pmax * dp * f.area;
         // The weight carries the drag's relaxation; so does the impulse.
         const double dp_relaxed = dp * relax[i];
         // The velocity of the predictor's upwind material after the
@@ -833,8 +864,43 @@ namespace Sable
     const auto  &cells = geometry.cells;
     const double empty = empty_fraction * run.phi_max;
 
-    // Transport of phi_s and of the momentum with the corrected fluxes.
+    // Transport of phi_s and of the momentum with the corrected fluxes:
+    // each cell's net outflow of both, summed face by face (one sweep over
+    // the faces; each cell receives its faces' terms in the order of its own
+    // list, interior faces first).
+    auto &dphi = phi_outflow;
+    auto &dm   = momentum_outflow;
+    dphi.assign(cells.size(), 0.);
+    dm.assign(cells.size(), Tensor<1, dim>());
+    for (unsigned int i = 0; i < flux.size(); ++i)
+      {
+        const auto          &f       = geometry.interior_faces[i];
+        const double         F       = flux[i];
+        const Tensor<1, dim> carried = F * v_new[F > 0 ? f.a : f.b];
+        dphi[f.a] += F;
+        dm[f.a] += carried;
+        dphi[f.b] += -F;
+        dm[f.b] += -carried;
+      }
     double out_local = 0, in_local = 0;
+    for (unsigned int j = 0; j < bflux.size(); ++j)
+      {
+        const auto        &f = geometry.boundary_faces[j];
+        const unsigned int c = f.a;
+        dphi[c] += bflux[j];
+        if (!touched[c])
+          continue;
+        if (f.kind == BoundaryKind::inflow)
+          {
+            dm[c] += bflux[j] * bc->inflow_velocity;
+            in_local -= dt * bflux[j];
+          }
+        else
+          {
+            dm[c] += bflux[j] * v_new[c];
+            out_local += dt * bflux[j];
+          }
+      }
     for (unsigned int c = 0; c < cells.size(); ++c)
       {
         if (!cells[c].owned)
@@ -846,41 +912,10 @@ namespace Sable
             state.velocity[c]   = Tensor<1, dim>();
             continue;
           }
-        const double   V    = cells[c].volume;
-        double         dphi = 0;
-        Tensor<1, dim> dm;
-        for (unsigned int k = geometry.cell_face_start[c];
-             k < geometry.cell_face_start[c + 1];
-             ++k)
-          {
-            const unsigned int i  = geometry.cell_faces[k];
-            const auto        &f  = geometry.interior_faces[i];
-            const double       F  = (f.a == c ? flux[i] : -flux[i]);
-            const unsigned int up = (flux[i] > 0 ? f.a : f.b);
-            dphi += F;
-            dm += F * v_new[up];
-          }
-        for (unsigned int k = geometry.cell_bface_start[c];
-             k < geometry.cell_bface_start[c + 1];
-             ++k)
-          {
-            const unsigned int j = geometry.cell_bfaces[k];
-            const auto        &f = geometry.boundary_faces[j];
-            dphi += bflux[j];
-            if (f.kind == BoundaryKind::inflow)
-              {
-                dm += bflux[j] * bc->inflow_velocity;
-                in_local -= dt * bflux[j];
-              }
-            else
-              {
-                dm += bflux[j] * v_new[c];
-                out_local += dt * bflux[j];
-              }
-          }
+        const double   V       = cells[c].volume;
         const double   phi_old = state.phi[c];
-        const double   phi_new = phi_old - dt * dphi / V;
-        Tensor<1, dim> m       = phi_old * v_new[c] - dt * dm / V;
+        const double   phi_new = phi_old - dt * dphi[c] / V;
+        Tensor<1, dim> m       = phi_old * v_new[c] - dt * dm[c] / V;
         state.phi[c]           = phi_new;
         state.solid_rate[c]    = (phi_new - phi_old) / dt;
         // In (nearly) empty cells v_s is undefined: divide the momentum with

@@ -371,6 +371,24 @@ namespace Sable
     /** The corrected fluxes (interior, boundary) of the last correction. */
     std::vector<double> flux, bflux;
     /**
+     * The correction's change of each interior face's normal velocity, and
+     * the velocity of the predictor's upwind material after it (kept, not
+     * allocated per step: a large mesh paid for fresh pages each time).
+     */
+    std::vector<double> du, u_material;
+    /**
+     * Per cell: what it sends in the upwind predictor, the positivity
+     * scaling of its outflows, and its net outflow once the predictor's
+     * fluxes are final (m^3/s).
+     */
+    std::vector<double> cell_outflow, positivity_factor, net_outflow;
+    /**
+     * Per cell: the transport's net outflow of phi_s (m^3/s) and of
+     * momentum.
+     */
+    std::vector<double>                 phi_outflow;
+    std::vector<dealii::Tensor<1, dim>> momentum_outflow;
+    /**
      * v^n plus the guess of the step's friction impulse (filled only when
      * the predictor carries it), and the corrected velocity after friction.
      */
