@@ -363,7 +363,7 @@ namespace Sable
     for (unsigned int j = 0; j < nb; ++j)
       {
         const auto &f = geometry.boundary_faces[j];
-        if (f.kind != BoundaryKind::wall || phi[f.a] <= holding)
+        if (!has_wall_friction(f) || phi[f.a] <= holding)
           continue;
         // A cell that bears no load at its centroid (a layer of grains one
         // cell deep on a floor, the tongue of a spreading pile) still
@@ -379,19 +379,14 @@ namespace Sable
           continue;
         // A Coulomb wall with mu_w, or a rough (no-slip) wall where the
         // material next to it shears with the bulk friction.
-        double mu = 0;
-        if (bc->no_slip(f.id))
-          {
-            if (!bulk)
-              continue;
-            mu = model->coefficient(
+        const double mu =
+          bc->no_slip(f.id) ?
+            model->coefficient(
               wall_slip_velocity(geometry, j, velocity).norm() / f.distance,
               p_wall,
               rho,
-              run.grain_diameter);
-          }
-        else
-          mu = bc->wall_friction(f.id);
+              run.grain_diameter) :
+            bc->wall_friction(f.id);
         bound[j] = mu * p_wall * f.area;
       }
     return bound;

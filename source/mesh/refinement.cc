@@ -400,12 +400,11 @@ namespace Sable
     const std::vector<std::vector<double> *>  &carried) const
   {
     const MPI_Comm comm = tria.get_communicator();
-    // Fields per active cell: phi, phi v (momentum per volume), p and
-    // d(phi)/dt (whose volume-weighted mean keeps the rate of the solid
-    // volume, as phi's keeps the volume), k and epsilon (means of positive
-    // values stay positive), and phi a (a the friction acceleration of the
-    // predictor, mass-weighted like the velocity), and the carried fields.
-    const unsigned int          nstate  = 2 * dim + 5;
+    // Fields per active cell: the state's, mass-weighted (phi v is the
+    // momentum per volume; the volume-weighted mean of d(phi)/dt keeps the
+    // rate of the solid volume, as phi's keeps the volume; means of
+    // positive k and epsilon stay positive), and the carried fields.
+    const unsigned int          nstate  = State<dim>::n_cell_fields;
     const unsigned int          nfields = nstate + carried.size();
     std::vector<Vector<double>> in(nfields,
                                    Vector<double>(tria.n_active_cells()));
@@ -415,16 +414,7 @@ namespace Sable
         {
           const unsigned int a =
             geometry.cells[i].iterator->active_cell_index();
-          in[0][a] = state.phi[i];
-          for (unsigned int d = 0; d < dim; ++d)
-            in[1 + d][a] = state.phi[i] * state.velocity[i][d];
-          in[dim + 1][a] = state.pressure[i];
-          in[dim + 2][a] = state.solid_rate[i];
-          in[dim + 3][a] = state.turbulent_energy[i];
-          in[dim + 4][a] = state.dissipation[i];
-          for (unsigned int d = 0; d < dim; ++d)
-            in[dim + 5 + d][a] =
-              state.phi[i] * state.friction_acceleration[i][d];
+          state.write_cell_fields(i, in, a, true);
           for (unsigned int k = 0; k < carried.size(); ++k)
             in[nstate + k][a] = (*carried[k])[i];
           volume_before += state.phi[i] * geometry.cells[i].volume;
@@ -474,20 +464,10 @@ namespace Sable
         {
           const unsigned int a =
             geometry.cells[i].iterator->active_cell_index();
-          const double phi = out[0][a];
-          state.phi[i]     = phi;
-          for (unsigned int d = 0; d < dim; ++d)
-            state.velocity[i][d] = phi > 0 ? out[1 + d][a] / phi : 0.;
-          state.pressure[i]         = out[dim + 1][a];
-          state.solid_rate[i]       = out[dim + 2][a];
-          state.turbulent_energy[i] = out[dim + 3][a];
-          state.dissipation[i]      = out[dim + 4][a];
-          for (unsigned int d = 0; d < dim; ++d)
-            state.friction_acceleration[i][d] =
-              phi > 0 ? out[dim + 5 + d][a] / phi : 0.;
+          state.read_cell_fields(i, out, a, true);
           for (unsigned int k = 0; k < carried.size(); ++k)
             (*carried[k])[i] = out[nstate + k][a];
-          volume_after += phi * geometry.cells[i].volume;
+          volume_after += state.phi[i] * geometry.cells[i].volume;
         }
     volume_after         = Utilities::MPI::sum(volume_after, comm);
     const double deficit = volume_before - volume_after;

@@ -208,12 +208,9 @@ namespace Sable
     using FieldTransfer =
       parallel::distributed::CellDataTransfer<dim, dim, Vector<double>>;
 
-    /**
-     * phi, v (dim), p, d(phi)/dt, k, epsilon and the friction acceleration
-     * (dim) per cell.
-     */
+    /** The state's cell fields (State::write_cell_fields()). */
     template <int dim>
-    constexpr unsigned int n_state_fields = 2 * dim + 5;
+    constexpr unsigned int n_state_fields = State<dim>::n_cell_fields;
 
     /** The state's fields and friction's warm start as cell fields. */
     template <int dim>
@@ -237,15 +234,7 @@ namespace Sable
         if (fv.cells[i].owned)
           {
             const unsigned int a = fv.cells[i].iterator->active_cell_index();
-            fields[0][a]         = state.phi[i];
-            for (unsigned int d = 0; d < dim; ++d)
-              fields[1 + d][a] = state.velocity[i][d];
-            fields[dim + 1][a] = state.pressure[i];
-            fields[dim + 2][a] = state.solid_rate[i];
-            fields[dim + 3][a] = state.turbulent_energy[i];
-            fields[dim + 4][a] = state.dissipation[i];
-            for (unsigned int d = 0; d < dim; ++d)
-              fields[dim + 5 + d][a] = state.friction_acceleration[i][d];
+            state.write_cell_fields(i, fields, a, false);
             for (unsigned int r = 0; r < rates.size(); ++r)
               fields[n_state_fields<dim> + r][a] = rates[r][i];
           }
@@ -266,15 +255,7 @@ namespace Sable
         if (fv.cells[i].owned)
           {
             const unsigned int a = fv.cells[i].iterator->active_cell_index();
-            state.phi[i]         = fields[0][a];
-            for (unsigned int d = 0; d < dim; ++d)
-              state.velocity[i][d] = fields[1 + d][a];
-            state.pressure[i]         = fields[dim + 1][a];
-            state.solid_rate[i]       = fields[dim + 2][a];
-            state.turbulent_energy[i] = fields[dim + 3][a];
-            state.dissipation[i]      = fields[dim + 4][a];
-            for (unsigned int d = 0; d < dim; ++d)
-              state.friction_acceleration[i][d] = fields[dim + 5 + d][a];
+            state.read_cell_fields(i, fields, a, false);
             for (unsigned int r = 0; r < rates.size(); ++r)
               rates[r][i] = fields[n_state_fields<dim> + r][a];
           }

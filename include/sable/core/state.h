@@ -45,6 +45,64 @@ namespace Sable
     double       dt   = 0;
     unsigned int step = 0;
 
+    /**
+     * How many cell fields write_cell_fields() writes: phi, v (dim), p,
+     * d(phi)/dt, k, epsilon and the friction acceleration (dim).
+     */
+    static constexpr unsigned int n_cell_fields = 2 * dim + 5;
+
+    /**
+     * Local cell @p i's fields into entry @p a of fields[0],
+     * ..., fields[n_cell_fields - 1] (the layout that mesh refinement and
+     * checkpoints move between meshes). With @p mass_weighted the velocity
+     * and the friction acceleration go in times phi, so that a
+     * volume-weighted mean over cells conserves their momentum.
+     */
+    template <class Fields>
+    void
+    write_cell_fields(const unsigned int i,
+                      Fields            &fields,
+                      const unsigned int a,
+                      const bool         mass_weighted) const
+    {
+      const double w = mass_weighted ? phi[i] : 1.;
+      fields[0][a]   = phi[i];
+      for (unsigned int d = 0; d < dim; ++d)
+        fields[1 + d][a] = w * velocity[i][d];
+      fields[dim + 1][a] = pressure[i];
+      fields[dim + 2][a] = solid_rate[i];
+      fields[dim + 3][a] = turbulent_energy[i];
+      fields[dim + 4][a] = dissipation[i];
+      for (unsigned int d = 0; d < dim; ++d)
+        fields[dim + 5 + d][a] = w * friction_acceleration[i][d];
+    }
+
+    /**
+     * The inverse of write_cell_fields(): a mass-weighted velocity and
+     * friction acceleration are divided by phi (zero where phi is zero).
+     */
+    template <class Fields>
+    void
+    read_cell_fields(const unsigned int i,
+                     const Fields      &fields,
+                     const unsigned int a,
+                     const bool         mass_weighted)
+    {
+      const double p = fields[0][a];
+      phi[i]         = p;
+      const auto unweighted = [&](const double value) {
+        return mass_weighted ? (p > 0 ? value / p : 0.) : value;
+      };
+      for (unsigned int d = 0; d < dim; ++d)
+        velocity[i][d] = unweighted(fields[1 + d][a]);
+      pressure[i]         = fields[dim + 1][a];
+      solid_rate[i]       = fields[dim + 2][a];
+      turbulent_energy[i] = fields[dim + 3][a];
+      dissipation[i]      = fields[dim + 4][a];
+      for (unsigned int d = 0; d < dim; ++d)
+        friction_acceleration[i][d] = unweighted(fields[dim + 5 + d][a]);
+    }
+
     /** Resize every field to @p n cells (new entries are zero). */
     void
     resize(const unsigned int n)
