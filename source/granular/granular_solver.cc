@@ -362,9 +362,8 @@ namespace Sable
     const auto   nbf    = geometry.boundary_faces.size();
 
     // The face loops below write every entry of the per-face arrays (also
-    // the defaults of the faces they skip): filling them first as well was
-    // a sweep over memory per array, a tenth of the predictor on a large
-    // mesh (doc/performance.md).
+    // the defaults of the faces they skip): filling them first as well cost
+    // a sweep over memory per array.
     u_pred.resize(nfaces);
     surface.resize(nfaces);
     flux_pred.resize(nfaces);
@@ -380,7 +379,7 @@ namespace Sable
     brelax.assign(nbf, 1.);
     // What each cell sends in the predictor (upwind, before the positivity
     // scaling), summed by the face loops as they go.
-    cell_outflow.assign(cells.size(), 0.);
+    upwind_outflow.assign(cells.size(), 0.);
     touched.resize(cells.size());
     for (unsigned int c = 0; c < cells.size(); ++c)
       touched[c] = state.phi[c] > 0;
@@ -452,7 +451,7 @@ namespace Sable
         const double up = (u > 0 ? pa : pb);
         u_pred[i]       = u;
         flux_pred[i]    = up * u * f.area;
-        cell_outflow[flux_pred[i] > 0 ? f.a : f.b] += std::abs(flux_pred[i]);
+        upwind_outflow[flux_pred[i] > 0 ? f.a : f.b] += std::abs(flux_pred[i]);
         // Ghost-fluid free surface: between a cell that bears load (p_s > 0
         // in the last step) and one that does not, p_s = 0 holds at the
         // surface inside the unloaded cell, at the height its fill gives
@@ -511,7 +510,7 @@ namespace Sable
               break;
           }
         if (bflux_pred[j] > 0)
-          cell_outflow[f.a] += bflux_pred[j];
+          upwind_outflow[f.a] += bflux_pred[j];
       }
 
     // Positivity: no cell may send more in the predictor than it holds
@@ -524,7 +523,7 @@ namespace Sable
       {
         // (A round-off negative content sends nothing.)
         const double content = std::max(state.phi[c], 0.) * cells[c].volume;
-        const double out     = cell_outflow[c];
+        const double out     = upwind_outflow[c];
         if (cells[c].owned && out > 0 && dt * out > content)
           factor[c] = content / (dt * out);
       }
@@ -887,6 +886,9 @@ namespace Sable
       {
         const auto        &f = geometry.boundary_faces[j];
         const unsigned int c = f.a;
+        // (Boundary faces are those of owned cells only: the totals count
+        // each once over the ranks.)
+        Assert(cells[c].owned, ExcInternalError());
         dphi[c] += bflux[j];
         if (!touched[c])
           continue;

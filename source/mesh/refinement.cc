@@ -400,10 +400,11 @@ namespace Sable
     const std::vector<std::vector<double> *>  &carried) const
   {
     const MPI_Comm comm = tria.get_communicator();
-    // Fields per active cell: the state's, mass-weighted (phi v is the
-    // momentum per volume; the volume-weighted mean of d(phi)/dt keeps the
-    // rate of the solid volume, as phi's keeps the volume; means of
-    // positive k and epsilon stay positive), and the carried fields.
+    // Fields per active cell: the state's, with v and the friction
+    // acceleration mass-weighted (phi v is the momentum per volume; the
+    // volume-weighted mean of d(phi)/dt keeps the rate of the solid volume,
+    // as phi's keeps the volume; means of positive k and epsilon stay
+    // positive), and the carried fields.
     const unsigned int          nstate  = State<dim>::n_cell_fields;
     const unsigned int          nfields = nstate + carried.size();
     std::vector<Vector<double>> in(nfields,

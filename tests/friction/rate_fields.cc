@@ -3,12 +3,14 @@
 // box with hanging nodes, 1 and 2 ranks:
 // - face form: a rate per face axis (a shear layer slips on the faces along
 //   it and sticks on the others) goes to the faces and comes back unchanged
-//   in every cell, also beside hanging faces;
+//   in every cell, also beside hanging faces (on a Cartesian box a face has
+//   the same axis in both its cells: this checks the axes, not which of the
+//   two cells' fields a face reads);
 // - strain-rate form: the cell's rate comes back on every axis;
 // - walls: only the walls with friction (a Coulomb wall, a rough wall with
-//   bulk friction) carry a rate, on their own axis, and a rate stored over
-//   a weight below 1 (a coarsened cell's volume mean) comes back as the
-//   ratio, not diluted.
+//   bulk friction; not a rough wall without it) carry a rate, on their own
+//   axis, and a rate stored over a weight below 1 (a coarsened cell's
+//   volume mean) comes back as the ratio, not diluted.
 #include <sable/granular/friction_solver.h>
 
 #include "../solid_pressure/qp_setup.h"
@@ -25,12 +27,13 @@ namespace
   std::vector<std::vector<double>>
   round_trip(const QPCase                           &setup,
              const std::string                      &form,
-             const std::vector<std::vector<double>> &fields)
+             const std::vector<std::vector<double>> &fields,
+             const std::string                      &model = "coulomb")
   {
     ParameterHandler prm;
     FrictionSolver<dim>::declare_parameters(prm);
     prm.enter_subsection("Friction");
-    prm.set("Model name", "coulomb");
+    prm.set("Model name", model);
     prm.set("Stress form", form);
     prm.leave_subsection();
     FrictionSolver<dim> friction;
@@ -93,6 +96,20 @@ namespace
                       face[2 * dim + d][c] == (walled[c][d] ? 1. : 0.);
           }
 
+    // Without bulk friction the rough wall carries none: only the floor's
+    // Coulomb wall keeps its rate.
+    const auto wall_only = round_trip(setup, "face", fields, "none");
+    bool       rough_ok  = true;
+    for (unsigned int c = 0; c < n; ++c)
+      if (cells[c].owned)
+        {
+          const bool floor = walled[c][1];
+          rough_ok         = rough_ok && wall_only[dim][c] == 0. &&
+                     wall_only[2 * dim][c] == 0. &&
+                     std::abs(wall_only[dim + 1][c] - (floor ? slip[1] : 0.)) <=
+                       1e-14 * slip[1];
+        }
+
     // The strain-rate form keeps one rate per cell: a field that varies.
     for (unsigned int c = 0; c < n; ++c)
       fields[0][c] = 1. + hash(cells[c].centroid, 4.);
@@ -110,6 +127,7 @@ namespace
     face_ok  = Utilities::MPI::min(face_ok ? 1u : 0u, MPI_COMM_WORLD) == 1;
     wall_ok  = Utilities::MPI::min(wall_ok ? 1u : 0u, MPI_COMM_WORLD) == 1;
     cells_ok = Utilities::MPI::min(cells_ok ? 1u : 0u, MPI_COMM_WORLD) == 1;
+    rough_ok = Utilities::MPI::min(rough_ok ? 1u : 0u, MPI_COMM_WORLD) == 1;
     out << "box with hanging nodes ("
         << (setup.hanging_faces() > 0 ? "present" : "none")
         << "), cells at a wall with friction " << n_walled << '\n'
@@ -117,9 +135,11 @@ namespace
         << (face_ok ? "yes" : "no") << '\n'
         << "  walls with friction only, on their axis, undiluted: "
         << (wall_ok ? "yes" : "no") << '\n'
+        << "  without bulk friction the rough wall carries none: "
+        << (rough_ok ? "yes" : "no") << '\n'
         << "  strain-rate form: the cell's rate back on every axis: "
         << (cells_ok ? "yes" : "no") << '\n';
-    AssertThrow(face_ok && wall_ok && cells_ok,
+    AssertThrow(face_ok && wall_ok && rough_ok && cells_ok,
                 ExcMessage("friction's rate fields do not round-trip"));
   }
 } // namespace

@@ -79,7 +79,7 @@ namespace Sable
 
     /**
      * The inverse of write_cell_fields(): a mass-weighted velocity and
-     * friction acceleration are divided by phi (zero where phi is zero).
+     * friction acceleration are divided by phi (zero where phi <= 0).
      */
     template <class Fields>
     void
@@ -88,8 +88,8 @@ namespace Sable
                      const unsigned int a,
                      const bool         mass_weighted)
     {
-      const double p = fields[0][a];
-      phi[i]         = p;
+      const double p        = fields[0][a];
+      phi[i]                = p;
       const auto unweighted = [&](const double value) {
         return mass_weighted ? (p > 0 ? value / p : 0.) : value;
       };

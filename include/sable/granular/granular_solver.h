@@ -381,7 +381,7 @@ namespace Sable
      * scaling of its outflows, and its net outflow once the predictor's
      * fluxes are final (m^3/s).
      */
-    std::vector<double> cell_outflow, positivity_factor, net_outflow;
+    std::vector<double> upwind_outflow, positivity_factor, net_outflow;
     /**
      * Per cell: the transport's net outflow of phi_s (m^3/s) and of
      * momentum.
