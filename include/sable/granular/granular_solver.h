@@ -372,8 +372,8 @@ namespace Sable
     std::vector<double> flux, bflux;
     /**
      * The correction's change of each interior face's normal velocity, and
-     * the velocity of the predictor's upwind material after it (kept, not
-     * allocated per step: a large mesh paid for fresh pages each time).
+     * the velocity of the predictor's upwind material after it (kept
+     * between steps instead of allocated in each).
      */
     std::vector<double> du, u_material;
     /**
