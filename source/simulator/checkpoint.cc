@@ -208,14 +208,10 @@ namespace Sable
     using FieldTransfer =
       parallel::distributed::CellDataTransfer<dim, dim, Vector<double>>;
 
-    /** The state's cell fields (State::write_cell_fields()). */
-    template <int dim>
-    constexpr unsigned int n_state_fields = State<dim>::n_cell_fields;
-
     /** The state's fields and friction's warm start as cell fields. */
     template <int dim>
     constexpr unsigned int n_fields =
-      n_state_fields<dim> + FrictionSolver<dim>::n_rate_fields;
+      State<dim>::n_cell_fields + FrictionSolver<dim>::n_rate_fields;
 
     /**
      * The fields of the owned cells, by active cell index: the state's,
@@ -236,7 +232,7 @@ namespace Sable
             const unsigned int a = fv.cells[i].iterator->active_cell_index();
             state.write_cell_fields(i, fields, a, false);
             for (unsigned int r = 0; r < rates.size(); ++r)
-              fields[n_state_fields<dim> + r][a] = rates[r][i];
+              fields[State<dim>::n_cell_fields + r][a] = rates[r][i];
           }
       return fields;
     }
@@ -257,7 +253,7 @@ namespace Sable
             const unsigned int a = fv.cells[i].iterator->active_cell_index();
             state.read_cell_fields(i, fields, a, false);
             for (unsigned int r = 0; r < rates.size(); ++r)
-              rates[r][i] = fields[n_state_fields<dim> + r][a];
+              rates[r][i] = fields[State<dim>::n_cell_fields + r][a];
           }
     }
 

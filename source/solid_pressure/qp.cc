@@ -3,7 +3,6 @@
 
 #include <sable/solid_pressure/qp.h>
 
-#include <Epetra_CrsMatrix.h>
 #include <map>
 #include <vector>
 
