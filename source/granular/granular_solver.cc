@@ -110,10 +110,12 @@ namespace Sable
     GhostExchange<dim>              &exchange,
     const std::vector<double>       &phi)
   {
-    const auto &cells = geometry.cells;
-    phi_gradient.assign(cells.size(), Tensor<1, dim>());
+    // (Read only by the reconstruction: zeroed for it alone, as a sweep
+    // over memory costs as much as the work of a face loop.)
     if (reconstruction == Reconstruction::constant)
       return;
+    const auto &cells = geometry.cells;
+    phi_gradient.assign(cells.size(), Tensor<1, dim>());
     // A (nearly) empty cell sends nothing, whatever its neighbours hold.
     const double thin = surface_fraction * run.phi_max;
     for (unsigned int c = 0; c < cells.size(); ++c)
@@ -380,15 +382,22 @@ namespace Sable
     // What each cell sends in the predictor (upwind, before the positivity
     // scaling), summed by the face loops as they go.
     upwind_outflow.assign(cells.size(), 0.);
-    touched.resize(cells.size());
-    for (unsigned int c = 0; c < cells.size(); ++c)
-      touched[c] = state.phi[c] > 0;
     // Which cells bear load is decided by p^n, also in later passes (which
     // see the p_s of the pass before in the state).
     if (first_pass && maximum_coupling_passes() > 1)
       load_pressure = state.pressure;
     const std::vector<double> &p_n =
       maximum_coupling_passes() > 1 ? load_pressure : state.pressure;
+    // (A flag per cell, which the face loop reads for both of its cells:
+    // cheaper than a cell's whole record, which it would otherwise read
+    // for h.)
+    touched.resize(cells.size());
+    loaded.resize(cells.size());
+    for (unsigned int c = 0; c < cells.size(); ++c)
+      {
+        touched[c] = state.phi[c] > 0;
+        loaded[c]  = bears_load(p_n[c], cells[c].h);
+      }
     // The velocity the step starts from: v^n, plus the guess of this step's
     // friction impulse (dt times the last step's friction acceleration)
     // when the predictor carries it.
@@ -416,6 +425,7 @@ namespace Sable
             distance[i]   = 1;
             relax[i]      = 1;
             fluid_push[i] = 0;
+            face_phi[i]   = pb;
             continue;
           }
         touched[f.a] = touched[f.b] = 1;
@@ -449,6 +459,9 @@ namespace Sable
         // The upwind cell's phi_s carries the first-order flux; a
         // reconstruction adds its correction below.
         const double up = (u > 0 ? pa : pb);
+        // The upwind material's phi_s on the face (the limiter below puts
+        // the reconstructed face value there).
+        face_phi[i] = up;
         u_pred[i]       = u;
         flux_pred[i]    = up * u * f.area;
         upwind_outflow[flux_pred[i] > 0 ? f.a : f.b] += std::abs(flux_pred[i]);
@@ -458,10 +471,8 @@ namespace Sable
         // above the face, not at its centroid. The loaded cell then carries
         // the weight of the material above it to second order.
         distance[i]    = f.distance;
-        const auto &ca = cells[f.a];
-        const auto &cb = cells[f.b];
-        const bool  la = bears_load(p_n[f.a], ca.h);
-        const bool  lb = bears_load(p_n[f.b], cb.h);
+        const bool la = loaded[f.a];
+        const bool lb = loaded[f.b];
         if (la != lb)
           {
             const double d_loaded =
@@ -528,18 +539,22 @@ namespace Sable
           factor[c] = content / (dt * out);
       }
     exchange.update(factor);
-    // The same sweep sets the upwind material's phi_s on each face: the
-    // upwind cell's value, or with a reconstruction the face value the
-    // limited flux below carries.
-    for (unsigned int i = 0; i < nfaces; ++i)
+    // Usually no cell is scaled: the sweep over the faces is then skipped
+    // (a factor of 1 leaves a flux as it is, to the bit). The ghosts'
+    // factors count, as their owners' faces are scaled by them too.
+    if (std::any_of(factor.begin(), factor.end(), [](const double x) {
+          return x < 1.;
+        }))
       {
-        const auto &f = geometry.interior_faces[i];
-        flux_pred[i] *= factor[flux_pred[i] > 0 ? f.a : f.b];
-        face_phi[i] = state.phi[u_pred[i] > 0 ? f.a : f.b];
+        for (unsigned int i = 0; i < nfaces; ++i)
+          {
+            const auto &f = geometry.interior_faces[i];
+            flux_pred[i] *= factor[flux_pred[i] > 0 ? f.a : f.b];
+          }
+        for (unsigned int j = 0; j < nbf; ++j)
+          if (bflux_pred[j] > 0)
+            bflux_pred[j] *= factor[geometry.boundary_faces[j].a];
       }
-    for (unsigned int j = 0; j < nbf; ++j)
-      if (bflux_pred[j] > 0)
-        bflux_pred[j] *= factor[geometry.boundary_faces[j].a];
 
     if (reconstruction != Reconstruction::constant)
       limit_reconstructed_fluxes(geometry, exchange, state.phi, factor, dt);

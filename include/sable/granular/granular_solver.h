@@ -413,6 +413,8 @@ namespace Sable
      * skipped by the cell loops.
      */
     std::vector<char> touched;
+    /** Whether a cell bears load (p^n, bears_load()), for the predictor. */
+    std::vector<char> loaded;
     double            outflow = 0, inflow = 0;
   };
 } // namespace Sable
