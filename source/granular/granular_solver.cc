@@ -461,16 +461,16 @@ namespace Sable
         const double up = (u > 0 ? pa : pb);
         // The upwind material's phi_s on the face (the limiter below puts
         // the reconstructed face value there).
-        face_phi[i] = up;
-        u_pred[i]       = u;
-        flux_pred[i]    = up * u * f.area;
+        face_phi[i]  = up;
+        u_pred[i]    = u;
+        flux_pred[i] = up * u * f.area;
         upwind_outflow[flux_pred[i] > 0 ? f.a : f.b] += std::abs(flux_pred[i]);
         // Ghost-fluid free surface: between a cell that bears load (p_s > 0
         // in the last step) and one that does not, p_s = 0 holds at the
         // surface inside the unloaded cell, at the height its fill gives
         // above the face, not at its centroid. The loaded cell then carries
         // the weight of the material above it to second order.
-        distance[i]    = f.distance;
+        distance[i]   = f.distance;
         const bool la = loaded[f.a];
         const bool lb = loaded[f.b];
         if (la != lb)
