@@ -388,9 +388,6 @@ namespace Sable
       load_pressure = state.pressure;
     const std::vector<double> &p_n =
       maximum_coupling_passes() > 1 ? load_pressure : state.pressure;
-    // (A flag per cell, which the face loop reads for both of its cells:
-    // cheaper than a cell's whole record, which it would otherwise read
-    // for h.)
     touched.resize(cells.size());
     loaded.resize(cells.size());
     for (unsigned int c = 0; c < cells.size(); ++c)
@@ -548,7 +545,7 @@ namespace Sable
       {
         for (unsigned int i = 0; i < nfaces; ++i)
           {
-            const auto &f = geometry.interior_faces[i];
+            const auto &f = geometry.face_links[i];
             flux_pred[i] *= factor[flux_pred[i] > 0 ? f.a : f.b];
           }
         for (unsigned int j = 0; j < nbf; ++j)
@@ -562,7 +559,7 @@ namespace Sable
     net_outflow.assign(cells.size(), 0.);
     for (unsigned int i = 0; i < nfaces; ++i)
       {
-        const auto  &f    = geometry.interior_faces[i];
+        const auto  &f    = geometry.face_links[i];
         const double pa   = state.phi[f.a];
         const double pb   = state.phi[f.b];
         const double pmax = std::max(pa, pb);
@@ -644,7 +641,7 @@ namespace Sable
     u_material.resize(nfaces);
     for (unsigned int i = 0; i < nfaces; ++i)
       {
-        const auto  &f    = geometry.interior_faces[i];
+        const auto  &f    = geometry.face_links[i];
         const double pmax = std::max(state.phi[f.a], state.phi[f.b]);
         if (pmax <= empty)
           {
@@ -687,6 +684,10 @@ namespace Sable
     // acceleration, so the impulses that balance gravity cancel it exactly.
     const double g_norm = gravity.norm();
     const auto  &v0     = start_velocity(state);
+    // Contact, by the new p_s, as a flag per cell (see predict()).
+    loaded.resize(cells.size());
+    for (unsigned int c = 0; c < cells.size(); ++c)
+      loaded[c] = bears_load(p[c], cells[c].h);
     v_new.assign(cells.size(), Tensor<1, dim>());
     for (unsigned int c = 0; c < cells.size(); ++c)
       {
@@ -767,8 +768,7 @@ namespace Sable
                 // never arrives (kinetic energy that never decays).
                 const unsigned int other = (c == f.a ? f.b : f.a);
                 const bool         stopped =
-                  bears_load(p[f.a], cells[f.a].h) ||
-                  bears_load(p[f.b], cells[f.b].h) ||
+                  loaded[f.a] || loaded[f.b] ||
                   state.phi[c] < light_fraction * state.phi[other];
                 const double keep =
                   stopped ? 0. :
@@ -888,7 +888,7 @@ namespace Sable
     dm.assign(cells.size(), Tensor<1, dim>());
     for (unsigned int i = 0; i < flux.size(); ++i)
       {
-        const auto          &f       = geometry.interior_faces[i];
+        const auto          &f       = geometry.face_links[i];
         const double         F       = flux[i];
         const Tensor<1, dim> carried = F * v_new[F > 0 ? f.a : f.b];
         dphi[f.a] += F;

@@ -267,6 +267,12 @@ namespace Sable
           }
       }
 
+    face_links.resize(interior_faces.size());
+    for (unsigned int i = 0; i < interior_faces.size(); ++i)
+      face_links[i] = {interior_faces[i].a,
+                       interior_faces[i].b,
+                       interior_faces[i].area};
+
     // CSR lists: cell -> interior faces, cell -> boundary faces.
     auto build_csr = [&](auto                       count_and_fill,
                          std::vector<unsigned int> &start,

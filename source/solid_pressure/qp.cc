@@ -102,9 +102,9 @@ namespace Sable
     const auto &cells = geometry->cells;
     matrix            = 0;
     std::vector<double> diag(cells.size(), 0.);
-    for (unsigned int i = 0; i < geometry->interior_faces.size(); ++i)
+    for (unsigned int i = 0; i < geometry->face_links.size(); ++i)
       {
-        const auto  &f = geometry->interior_faces[i];
+        const auto  &f = geometry->face_links[i];
         const double T = system->interior_transmissibility[i];
         if (T == 0)
           continue;

@@ -413,7 +413,11 @@ namespace Sable
      * skipped by the cell loops.
      */
     std::vector<char> touched;
-    /** Whether a cell bears load (p^n, bears_load()), for the predictor. */
+    /**
+     * Whether a cell bears load (bears_load()): by p^n in the predictor, by
+     * the new p_s in the correction. A flag per cell, as the face loops
+     * read it for both cells of a face: cheaper than each cell's record.
+     */
     std::vector<char> loaded;
     double            outflow = 0, inflow = 0;
   };

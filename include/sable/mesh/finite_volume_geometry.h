@@ -145,8 +145,22 @@ namespace Sable
     reinit(const dealii::DoFHandler<dim> &dof_handler,
            const BoundaryConditions<dim> &boundary_conditions);
 
+    /**
+     * What a face loop that only moves values between a face's two cells
+     * reads of it: its cells and its area, as in interior_faces. A face's
+     * full record is a cache line; at a million cells such loops are bound
+     * by the bytes they read, and this one is a quarter of it.
+     */
+    struct FaceLink
+    {
+      unsigned int a, b;
+      double       area;
+    };
+
     std::vector<Cell>         cells;
     std::vector<InteriorFace> interior_faces;
+    /** interior_faces[i]'s cells and area, for the loops that need no more. */
+    std::vector<FaceLink>     face_links;
     std::vector<BoundaryFace> boundary_faces;
 
     /** For every cell, the interior faces it touches (CSR over cells). */
