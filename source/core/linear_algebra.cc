@@ -282,6 +282,14 @@ namespace Sable
     natural_entries  = std::make_unique<Epetra_Map>(-1, n_entries, 0, comm);
     balanced_entries = std::make_unique<Epetra_Map>(
       -1, balanced.NumMyNonzeros(), held.data(), 0, comm);
+    // Where no row moves and the storage keeps the order of the kept
+    // entries (on one rank, or a set already balanced), the refill writes
+    // straight into the matrix: no move and no copy of the values.
+    int in_place = balanced.NumMyNonzeros() == n_entries ? 1 : 0, all = 0;
+    for (int j = 0; in_place && j < n_entries; ++j)
+      in_place = held[j] == entry_offset + j;
+    comm.MinAll(&in_place, &all, 1);
+    entries_in_place = all == 1;
     from_natural_entries =
       std::make_unique<Epetra_Import>(*balanced_entries, *natural_entries);
     natural_values  = std::make_unique<Epetra_Vector>(*natural_entries);
@@ -296,7 +304,12 @@ namespace Sable
   {
     Epetra_Vector column_coupled(e.ColMap());
     int status = column_coupled.Import(row_coupled, *to_columns, Insert);
-    Epetra_Vector &natural = *natural_values;
+    Epetra_CrsMatrix &m =
+      const_cast<Epetra_CrsMatrix &>(restricted.trilinos_matrix());
+    Assert(m.StorageOptimized(), ExcInternalError());
+    double *const natural = !entries_in_place     ? natural_values->Values() :
+                            m.NumMyNonzeros() > 0 ? m[0] :
+                                                    nullptr;
     for (unsigned int k = 0; k < local_rows.size(); ++k)
       {
         const int r = local_rows[k];
@@ -314,15 +327,20 @@ namespace Sable
           for (int t = entry_start[k]; t < entry_start[k + 1]; ++t)
             natural[t] = entry_diagonal[t] ? values[entry_position[t]] : 0.;
       }
+    if (entries_in_place)
+      {
+        AssertThrow(status == 0,
+                    ExcMessage("RestrictedSystem: Epetra error " +
+                               std::to_string(status) +
+                               " moving the coupled set"));
+        return;
+      }
     Epetra_Vector &balanced = *balanced_values;
-    status += balanced.Import(natural, *from_natural_entries, Insert);
+    status += balanced.Import(*natural_values, *from_natural_entries, Insert);
     AssertThrow(status == 0,
                 ExcMessage("RestrictedSystem: Epetra error " +
                            std::to_string(status) + " moving the values"));
-    Epetra_CrsMatrix &m =
-      const_cast<Epetra_CrsMatrix &>(restricted.trilinos_matrix());
-    Assert(m.StorageOptimized() && balanced.MyLength() == m.NumMyNonzeros(),
-           ExcInternalError());
+    Assert(balanced.MyLength() == m.NumMyNonzeros(), ExcInternalError());
     if (m.NumMyNonzeros() > 0)
       std::copy(&balanced[0], &balanced[0] + m.NumMyNonzeros(), m[0]);
   }

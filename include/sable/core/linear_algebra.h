@@ -167,6 +167,12 @@ namespace Sable
      * stores them (on the balanced rows, in its storage order). */
     std::unique_ptr<Epetra_Map>    natural_entries, balanced_entries;
     std::unique_ptr<Epetra_Import> from_natural_entries;
+    /**
+     * Whether the restricted matrix stores, on every rank, exactly that
+     * rank's kept entries in their order (no row moved): the refill then
+     * writes into it directly.
+     */
+    bool entries_in_place = false;
     /** Whether the members below describe a complete build. */
     bool built = false;
     /** Rows per block of the last build. */
