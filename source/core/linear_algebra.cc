@@ -279,22 +279,31 @@ namespace Sable
     std::vector<int> held(balanced.NumMyNonzeros() + 1);
     for (int j = 0; j < balanced.NumMyNonzeros(); ++j)
       held[j] = static_cast<int>(balanced[0][j]);
-    natural_entries  = std::make_unique<Epetra_Map>(-1, n_entries, 0, comm);
-    balanced_entries = std::make_unique<Epetra_Map>(
-      -1, balanced.NumMyNonzeros(), held.data(), 0, comm);
     // Where no row moves and the storage keeps the order of the kept
     // entries (on one rank, or a set already balanced), the refill writes
-    // straight into the matrix: no move and no copy of the values.
+    // straight into the matrix: no move and no copy of the values (and no
+    // maps for them).
     int in_place = balanced.NumMyNonzeros() == n_entries ? 1 : 0, all = 0;
     for (int j = 0; in_place && j < n_entries; ++j)
       in_place = held[j] == entry_offset + j;
     comm.MinAll(&in_place, &all, 1);
     entries_in_place = all == 1;
-    from_natural_entries =
-      std::make_unique<Epetra_Import>(*balanced_entries, *natural_entries);
-    natural_values  = std::make_unique<Epetra_Vector>(*natural_entries);
-    balanced_values = std::make_unique<Epetra_Vector>(*balanced_entries);
-    built           = true;
+    natural_entries.reset();
+    balanced_entries.reset();
+    from_natural_entries.reset();
+    natural_values.reset();
+    balanced_values.reset();
+    if (!entries_in_place)
+      {
+        natural_entries  = std::make_unique<Epetra_Map>(-1, n_entries, 0, comm);
+        balanced_entries = std::make_unique<Epetra_Map>(
+          -1, balanced.NumMyNonzeros(), held.data(), 0, comm);
+        from_natural_entries =
+          std::make_unique<Epetra_Import>(*balanced_entries, *natural_entries);
+        natural_values  = std::make_unique<Epetra_Vector>(*natural_entries);
+        balanced_values = std::make_unique<Epetra_Vector>(*balanced_entries);
+      }
+    built = true;
   }
 
 
@@ -303,10 +312,15 @@ namespace Sable
                                 const Epetra_Vector    &row_coupled)
   {
     Epetra_Vector column_coupled(e.ColMap());
-    int status = column_coupled.Import(row_coupled, *to_columns, Insert);
+    const int status = column_coupled.Import(row_coupled, *to_columns, Insert);
+    AssertThrow(status == 0,
+                ExcMessage("RestrictedSystem: Epetra error " +
+                           std::to_string(status) + " moving the coupled set"));
     Epetra_CrsMatrix &m =
       const_cast<Epetra_CrsMatrix &>(restricted.trilinos_matrix());
-    Assert(m.StorageOptimized(), ExcInternalError());
+    Assert(m.StorageOptimized() &&
+             (!entries_in_place || entry_start.back() == m.NumMyNonzeros()),
+           ExcInternalError());
     double *const natural = !entries_in_place     ? natural_values->Values() :
                             m.NumMyNonzeros() > 0 ? m[0] :
                                                     nullptr;
@@ -328,18 +342,13 @@ namespace Sable
             natural[t] = entry_diagonal[t] ? values[entry_position[t]] : 0.;
       }
     if (entries_in_place)
-      {
-        AssertThrow(status == 0,
-                    ExcMessage("RestrictedSystem: Epetra error " +
-                               std::to_string(status) +
-                               " moving the coupled set"));
-        return;
-      }
+      return;
     Epetra_Vector &balanced = *balanced_values;
-    status += balanced.Import(*natural_values, *from_natural_entries, Insert);
-    AssertThrow(status == 0,
+    const int      moved =
+      balanced.Import(*natural_values, *from_natural_entries, Insert);
+    AssertThrow(moved == 0,
                 ExcMessage("RestrictedSystem: Epetra error " +
-                           std::to_string(status) + " moving the values"));
+                           std::to_string(moved) + " moving the values"));
     Assert(balanced.MyLength() == m.NumMyNonzeros(), ExcInternalError());
     if (m.NumMyNonzeros() > 0)
       std::copy(&balanced[0], &balanced[0] + m.NumMyNonzeros(), m[0]);

@@ -537,8 +537,9 @@ namespace Sable
       }
     exchange.update(factor);
     // Usually no cell is scaled: the sweep over the faces is then skipped
-    // (a factor of 1 leaves a flux as it is, to the bit). The ghosts'
-    // factors count, as their owners' faces are scaled by them too.
+    // (a factor of 1 leaves a flux as it is, to the bit). The ghosts count:
+    // a face here whose donor is a ghost is scaled by the factor its owner
+    // set.
     if (std::any_of(factor.begin(), factor.end(), [](const double x) {
           return x < 1.;
         }))

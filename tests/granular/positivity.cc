@@ -1,15 +1,20 @@
 // The predictor's positivity scaling (a donor's outflows scaled down
 // together so that it sends no more than it holds), on the box with hanging
-// nodes and on the drum's disc, 1 and 2 ranks. No run of prm/ or of the
-// other tests reaches it at their CFL numbers, so the predictor is called
-// here at a step far above the CFL limit: grains that spread from two
-// points at 1 m/s, without gravity, for 0.1 s (several cells).
+// nodes and on the drum's disc, 1 and 2 ranks, with both reconstructions.
+// No run of prm/ or of the other tests reaches it at their CFL numbers, so
+// the predictor is called here at a step far above the CFL limit: grains
+// that spread from two points at 1 m/s, without gravity, for 0.1 r s (r the
+// domain's size: 1-6 cells).
 // - The scaling is needed: the upwind fluxes unscaled (from a step 1000x
 //   smaller, where no cell comes near sending what it holds; without
-//   gravity the fluxes do not depend on dt) would leave some cell with
-//   phi~ below -0.1.
-// - With it, phi~ >= 0 in every cell (to 1e-12).
-// - The solid volume is unchanged (closed walls) to 1e-12 of it.
+//   gravity and a reconstruction the fluxes do not depend on dt) would
+//   leave some cell with phi~ below -0.1.
+// - With it, phi~ >= 0 in every cell (to 1e-12), also with the limited
+//   linear reconstruction, whose limiter skips the faces of scaled donors.
+// - The solid volume is unchanged (closed walls) to 1e-12 of it. A flux
+//   leaves one cell and enters the other, so on one rank this holds
+//   whatever the scaling does; on two it checks that both ranks scale a
+//   face between them alike.
 #include "../solid_pressure/qp_setup.h"
 
 #include <algorithm>
@@ -25,6 +30,19 @@ namespace
     setup.granular.predict(
       setup.geometry, setup.exchange, setup.state, dt, setup.system);
     return setup.system.predicted_phi;
+  }
+
+  /** A predictor with the given reconstruction. */
+  void
+  set_reconstruction(QPCase &setup, const std::string &reconstruction)
+  {
+    ParameterHandler prm;
+    GranularSolver<2>::declare_parameters(prm);
+    prm.enter_subsection("Transport");
+    prm.set("Reconstruction", reconstruction);
+    prm.leave_subsection();
+    setup.granular.parse_parameters(prm);
+    setup.granular.initialize(setup.run, setup.bc);
   }
 
   void
@@ -52,47 +70,60 @@ namespace
         setup.state.pressure[c] = 0;
       }
     setup.run.gravity = {0., 0.};
-    setup.granular.initialize(setup.run, setup.bc);
-
     const double dt = 0.1 * r, small = dt / 1000;
-    const auto   phi_small = predicted(setup, small);
-    const auto   phi_large = predicted(setup, dt);
 
-    double lowest_unscaled = 1e300, lowest = 1e300;
-    double volume = 0, volume_after = 0;
-    for (unsigned int c = 0; c < cells.size(); ++c)
-      if (cells[c].owned)
-        {
-          const double phi = setup.state.phi[c];
-          // Upwind fluxes do not depend on dt here: dt times them is
-          // linear in dt.
-          lowest_unscaled = std::min(lowest_unscaled,
-                                     phi - (dt / small) * (phi - phi_small[c]));
-          lowest          = std::min(lowest, phi_large[c]);
-          volume += cells[c].volume * phi;
-          volume_after += cells[c].volume * phi_large[c];
-        }
-    lowest_unscaled = Utilities::MPI::min(lowest_unscaled, MPI_COMM_WORLD);
-    lowest          = Utilities::MPI::min(lowest, MPI_COMM_WORLD);
-    volume          = Utilities::MPI::sum(volume, MPI_COMM_WORLD);
-    volume_after    = Utilities::MPI::sum(volume_after, MPI_COMM_WORLD);
+    // The lowest phi~ and the solid volume after a step of dt, over the
+    // owned cells of all ranks.
+    const auto lowest_and_volume = [&](const std::vector<double> &phi) {
+      double lowest = 1e300, volume = 0;
+      for (unsigned int c = 0; c < cells.size(); ++c)
+        if (cells[c].owned)
+          {
+            lowest = std::min(lowest, phi[c]);
+            volume += cells[c].volume * phi[c];
+          }
+      return std::make_pair(Utilities::MPI::min(lowest, MPI_COMM_WORLD),
+                            Utilities::MPI::sum(volume, MPI_COMM_WORLD));
+    };
+    const double volume = lowest_and_volume(setup.state.phi).second;
 
-    const bool needed    = lowest_unscaled < -0.1;
-    const bool positive  = lowest >= -1e-12;
-    const bool conserved = std::abs(volume_after - volume) <= 1e-12 * volume;
-    out << (disc ? "disc" : "box with hanging nodes") << ":\n"
-        << "  unscaled upwind step would leave phi~ below -0.1: "
-        << (needed ? "yes" : "no") << '\n'
-        << "  scaled: phi~ >= 0 in every cell (to 1e-12): "
-        << (positive ? "yes" : "no") << '\n'
-        << "  solid volume unchanged to 1e-12: " << (conserved ? "yes" : "no")
-        << '\n';
-    AssertThrow(needed && positive && conserved,
-                ExcMessage("positivity: lowest unscaled phi~ " +
-                           std::to_string(lowest_unscaled) +
-                           ", lowest scaled " + std::to_string(lowest) +
-                           ", volume change " +
-                           std::to_string(volume_after - volume)));
+    out << (disc ? "disc" : "box with hanging nodes") << ":\n";
+    for (const std::string reconstruction : {"constant", "limited linear"})
+      {
+        set_reconstruction(setup, reconstruction);
+        const auto phi_small = predicted(setup, small);
+        const auto phi_large = predicted(setup, dt);
+        // Upwind fluxes do not depend on dt here: dt times them is linear
+        // in dt. (The reconstruction's limiter does depend on dt: the
+        // constant one shows the need for both.)
+        std::vector<double> unscaled(cells.size(), 0.);
+        for (unsigned int c = 0; c < cells.size(); ++c)
+          unscaled[c] = setup.state.phi[c] -
+                        (dt / small) * (setup.state.phi[c] - phi_small[c]);
+        const auto [lowest, volume_after] = lowest_and_volume(phi_large);
+
+        const bool needed = reconstruction != "constant" ||
+                            lowest_and_volume(unscaled).first < -0.1;
+        const bool positive = lowest >= -1e-12;
+        const bool conserved =
+          std::abs(volume_after - volume) <= 1e-12 * volume;
+        out << "  " << reconstruction << ":\n";
+        if (reconstruction == "constant")
+          out << "    unscaled upwind step would leave phi~ below -0.1: "
+              << (needed ? "yes" : "no") << '\n';
+        out << "    scaled: phi~ >= 0 in every cell (to 1e-12): "
+            << (positive ? "yes" : "no") << '\n'
+            << "    solid volume unchanged to 1e-12: "
+            << (conserved ? "yes" : "no") << '\n';
+        AssertThrow(needed && positive && conserved,
+                    ExcMessage(
+                      "positivity (" + reconstruction +
+                      "): lowest unscaled upwind phi~ " +
+                      std::to_string(lowest_and_volume(unscaled).first) +
+                      ", lowest scaled " + std::to_string(lowest) +
+                      ", volume change " +
+                      std::to_string(volume_after - volume)));
+      }
   }
 } // namespace
 

@@ -164,7 +164,8 @@ namespace Sable
     std::vector<int>  entry_start, entry_position, entry_column;
     std::vector<char> entry_diagonal;
     /** The kept entries in that order, and where the restricted matrix
-     * stores them (on the balanced rows, in its storage order). */
+     * stores them (on the balanced rows, in its storage order); not built
+     * when entries_in_place. */
     std::unique_ptr<Epetra_Map>    natural_entries, balanced_entries;
     std::unique_ptr<Epetra_Import> from_natural_entries;
     /**

@@ -299,9 +299,9 @@ namespace Sable
     double           coupling_tolerance  = 0.01;
 
     /**
-     * The limited gradient of phi_s in every local cell (zero with
-     * Reconstruction::constant and in (nearly) empty cells), ghosts
-     * exchanged.
+     * The limited gradient of phi_s in every local cell (zero in (nearly)
+     * empty cells), ghosts exchanged. Not computed, and left as it is, with
+     * Reconstruction::constant: only the reconstruction reads it.
      */
     void
     compute_phi_gradients(const FiniteVolumeGeometry<dim> &geometry,

@@ -147,9 +147,9 @@ namespace Sable
 
     /**
      * What a face loop that only moves values between a face's two cells
-     * reads of it: its cells and its area, as in interior_faces. A face's
-     * full record is a cache line; at a million cells such loops are bound
-     * by the bytes they read, and this one is a quarter of it.
+     * reads of it: its cells and its area, as in interior_faces. These are
+     * 16 bytes of a face's full record (64 in 2D, 80 in 3D); at a million
+     * cells such loops are bound by the bytes they read.
      */
     struct FaceLink
     {
