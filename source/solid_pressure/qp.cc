@@ -97,50 +97,45 @@ namespace Sable
 
   template <int dim>
   void
-  QuadraticProgram<dim>::fill()
+  QuadraticProgram<dim>::assemble(const PressureSystem<dim> &system_)
   {
+    system            = &system_;
     const auto &cells = geometry->cells;
-    matrix            = 0;
-    std::vector<double> diag(cells.size(), 0.);
+    // A through its entries' storage: the couplings face by face, each
+    // cell's diagonal summed on the way.
+    matrix = 0;
+    diagonal_sum.assign(cells.size(), 0.);
     for (unsigned int i = 0; i < geometry->face_links.size(); ++i)
       {
         const auto  &f = geometry->face_links[i];
         const double T = system->interior_transmissibility[i];
         if (T == 0)
           continue;
-        diag[f.a] += T;
-        diag[f.b] += T;
+        diagonal_sum[f.a] += T;
+        diagonal_sum[f.b] += T;
         entries.couple(i, T);
       }
     for (unsigned int j = 0; j < geometry->boundary_faces.size(); ++j)
-      diag[geometry->boundary_faces[j].a] +=
+      diagonal_sum[geometry->boundary_faces[j].a] +=
         system->boundary_transmissibility[j];
 
-    // (Only owned rows are written: nothing to send, no compress.)
-    for (unsigned int c = 0; c < cells.size(); ++c)
-      if (cells[c].owned)
-        *entries.diagonal[c] =
-          // An isolated empty cell has no coupling: a diagonal of the
-          // right scale makes p = 0 its unique answer.
-          diag[c] > 0 ? diag[c] : cells[c].volume / p_ref;
-  }
-
-  template <int dim>
-  void
-  QuadraticProgram<dim>::assemble(const PressureSystem<dim> &system_)
-  {
-    system = &system_;
-    fill();
+    // The diagonal, b and the volume scale in one sweep over the cells.
+    // (Only owned rows are written: nothing to send, no compress of A.)
     double *const b = rhs.begin(), *const v = volume_scale.begin(),
                   *const a = diagonal.begin();
-    for (unsigned int c = 0; c < geometry->cells.size(); ++c)
+    for (unsigned int c = 0; c < cells.size(); ++c)
       {
-        const auto &cell = geometry->cells[c];
+        const auto &cell = cells[c];
         if (!cell.owned)
           continue;
-        b[cell.position] = system->rhs[c];
-        v[cell.position] = cell.volume * phi_max;
-        a[cell.position] = *entries.diagonal[c];
+        // An isolated empty cell has no coupling: a diagonal of the right
+        // scale makes p = 0 its unique answer.
+        const double d =
+          diagonal_sum[c] > 0 ? diagonal_sum[c] : cell.volume / p_ref;
+        *entries.diagonal[c] = d;
+        a[cell.position]     = d;
+        b[cell.position]     = system->rhs[c];
+        v[cell.position]     = cell.volume * phi_max;
       }
     rhs.compress(VectorOperation::insert);
     volume_scale.compress(VectorOperation::insert);

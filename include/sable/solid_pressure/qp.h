@@ -89,14 +89,15 @@ namespace Sable
     void
     make_coarsenings(const dealii::DoFHandler<dim> &dof_handler);
 
-    /** Write A into matrix, through its entries' storage. */
-    void
-    fill();
-
     dealii::TrilinosWrappers::SparsityPattern sparsity;
     const PressureSystem<dim>                *system = nullptr;
-    /** Where fill() writes (FiniteVolumeGeometry::locate_entries()). */
+    /** Where assemble() writes A (FiniteVolumeGeometry::locate_entries()). */
     typename FiniteVolumeGeometry<dim>::MatrixEntries entries;
+    /**
+     * Each local cell's diagonal as assemble() sums it (kept: a vector the
+     * size of the mesh allocated each step costs its page faults).
+     */
+    std::vector<double> diagonal_sum;
   };
 
   /**
