@@ -372,8 +372,10 @@ namespace Sable
     weight.resize(nfaces);
     distance.resize(nfaces);
     system.interior_transmissibility.resize(nfaces);
-    relax.resize(nfaces);
-    fluid_push.resize(nfaces);
+    // Without a fluid the drag's relaxation is 1 and the push 0 on every
+    // face: not stored (relaxation()).
+    relax.resize(forcing ? nfaces : 0);
+    fluid_push.resize(forcing ? nfaces : 0);
     face_phi.resize(nfaces);
     bu_pred.assign(nbf, 0.);
     bflux_pred.assign(nbf, 0.);
@@ -417,12 +419,15 @@ namespace Sable
         // divide by).
         if (pmax <= empty)
           {
-            u_pred[i]     = 0;
-            flux_pred[i]  = 0;
-            distance[i]   = 1;
-            relax[i]      = 1;
-            fluid_push[i] = 0;
-            face_phi[i]   = pb;
+            u_pred[i]    = 0;
+            flux_pred[i] = 0;
+            distance[i]  = 1;
+            if (forcing)
+              {
+                relax[i]      = 1;
+                fluid_push[i] = 0;
+              }
+            face_phi[i] = pb;
             continue;
           }
         touched[f.a] = touched[f.b] = 1;
@@ -430,8 +435,6 @@ namespace Sable
         // g.x between the centroids.
         const Tensor<1, dim> v = (pa * v0[f.a] + pb * v0[f.b]) / (pa + pb);
         double               u = f.normal * v + dt * (gravity * f.direction);
-        relax[i]               = 1;
-        fluid_push[i]          = 0;
         if (forcing)
           {
             // Implicit drag toward the fluid, mass-weighted like v, and the
@@ -594,7 +597,7 @@ namespace Sable
         const double pushed = up_f + (std::max(other, up_f) - up_f) * blend;
         // A free surface only where one side holds much more than the other.
         surface[i] = blend * (1. - up / std::max(other, up));
-        weight[i]  = pushed / (rho * pmax) * relax[i];
+        weight[i]  = pushed / (rho * pmax) * relaxation(i);
         system.interior_transmissibility[i] =
           dt * dt * f.area * weight[i] / distance[i];
       }
@@ -654,7 +657,7 @@ namespace Sable
         const double dp = -dt * (p[f.b] - p[f.a]) / (rho * pmax * distance[i]);
         flux[i]         = flux_pred[i] + weight[i] * rho * pmax * dp * f.area;
         // The weight carries the drag's relaxation; so does the impulse.
-        const double dp_relaxed = dp * relax[i];
+        const double dp_relaxed = dp * relaxation(i);
         // The velocity of the predictor's upwind material after the
         // correction, from the fraction of its predicted flux that is left:
         // between 0 (stopped, or pushed back) and u~.

@@ -362,9 +362,17 @@ namespace Sable
     std::vector<double> u_pred, flux_pred, weight, distance;
     /**
      * 1 / (1 + dt k) of the implicit drag on each face (interior, boundary)
-     * and the fluid pressure's push on each interior face, in m/s^2.
+     * and the fluid pressure's push on each interior face, in m/s^2. The
+     * interior ones are stored only with a fluid.
      */
     std::vector<double> relax, brelax, fluid_push;
+
+    /** The drag's relaxation of interior face @p i (1 without a fluid). */
+    double
+    relaxation(const unsigned int i) const
+    {
+      return relax.empty() ? 1. : relax[i];
+    }
     /** How much of a free surface each face is (0: none, 1: fully). */
     std::vector<double> surface;
     std::vector<double> bu_pred, bflux_pred;
