@@ -10,7 +10,10 @@ using namespace SableTest;
 
 namespace
 {
-  /** A by global indices, as QuadraticProgram::fill() did before. */
+  /**
+   * A by global indices, as the QP's assembly did before it wrote through
+   * the located entries.
+   */
   void
   add_by_indices(const QPCase &c, TrilinosWrappers::SparseMatrix &m)
   {

@@ -371,6 +371,7 @@ namespace Sable
     double
     relaxation(const unsigned int i) const
     {
+      Assert(relax.empty() || i < relax.size(), dealii::ExcInternalError());
       return relax.empty() ? 1. : relax[i];
     }
     /** How much of a free surface each face is (0: none, 1: fully). */

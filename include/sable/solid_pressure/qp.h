@@ -94,8 +94,9 @@ namespace Sable
     /** Where assemble() writes A (FiniteVolumeGeometry::locate_entries()). */
     typename FiniteVolumeGeometry<dim>::MatrixEntries entries;
     /**
-     * Each local cell's diagonal as assemble() sums it (kept: a vector the
-     * size of the mesh allocated each step costs its page faults).
+     * Each local cell's diagonal as assemble() sums it, complete (and used)
+     * on the owned cells only. Its storage is kept between calls: a vector
+     * the size of the mesh allocated each step costs its page faults.
      */
     std::vector<double> diagonal_sum;
   };
