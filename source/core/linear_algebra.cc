@@ -76,7 +76,8 @@ namespace Sable
   RestrictedSystem::reinit(const TrilinosWrappers::SparseMatrix &a,
                            const TrilinosWrappers::MPI::Vector  &rows,
                            const TrilinosWrappers::MPI::Vector  &coupled,
-                           const unsigned int                    block_size)
+                           const unsigned int                    block_size,
+                           const double                          scale)
   {
     const Epetra_CrsMatrix &e = a.trilinos_matrix();
     AssertThrow(e.RowMap().SameAs(rows.trilinos_vector().Map()) &&
@@ -92,7 +93,7 @@ namespace Sable
         build_structure(e, row_kept);
         ++structure_builds;
       }
-    fill_values(e, *coupled.trilinos_vector()(0));
+    fill_values(e, *coupled.trilinos_vector()(0), scale);
   }
 
 
@@ -309,7 +310,8 @@ namespace Sable
 
   void
   RestrictedSystem::fill_values(const Epetra_CrsMatrix &e,
-                                const Epetra_Vector    &row_coupled)
+                                const Epetra_Vector    &row_coupled,
+                                const double            scale)
   {
     Epetra_Vector column_coupled(e.ColMap());
     const int status = column_coupled.Import(row_coupled, *to_columns, Insert);
@@ -335,11 +337,12 @@ namespace Sable
           for (int t = entry_start[k]; t < entry_start[k + 1]; ++t)
             natural[t] =
               entry_diagonal[t] || column_coupled[entry_column[t]] > 0.5 ?
-                values[entry_position[t]] :
+                scale * values[entry_position[t]] :
                 0.;
         else
           for (int t = entry_start[k]; t < entry_start[k + 1]; ++t)
-            natural[t] = entry_diagonal[t] ? values[entry_position[t]] : 0.;
+            natural[t] =
+              entry_diagonal[t] ? scale * values[entry_position[t]] : 0.;
       }
     if (entries_in_place)
       return;

@@ -401,7 +401,6 @@ namespace Sable
                              counts[2] <= reuse_fraction * level.rhs.size();
           const TrilinosWrappers::MPI::Vector rows =
             reuse ? c->mask : (c ? neighbourhood(*level.matrix, free) : free);
-          system.reinit(*level.matrix, rows, free);
           // Solve (s A) p = s b with s = 1 / max diag(A) over the free rows
           // (an empty cell's diagonal is of another scale): the same p, but
           // entries of order one. ML's aggregation and smoothers are not
@@ -409,7 +408,7 @@ namespace Sable
           // here) AMG-CG needed 84-179 iterations, growing with the mesh;
           // scaled, 16-19 at every size (doc/performance.md).
           const double scale = largest > 0 ? 1. / largest : 1.;
-          system.matrix() *= scale;
+          system.reinit(*level.matrix, rows, free, 1, scale);
           {
             const double *const fp = free.begin(), *const bp =
                                                      level.rhs.begin();

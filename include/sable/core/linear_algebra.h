@@ -81,18 +81,21 @@ namespace Sable
      * and the matrix object are new. With @p block_size > 1 the rows come
      * in blocks of that many consecutive rows (the components of a vector
      * unknown, kept or dropped together), and every rank gets whole blocks
-     * (ML's vector AMG needs its local rows in whole blocks).
+     * (ML's vector AMG needs its local rows in whole blocks). The values
+     * are those of @p a times @p scale (scaled as they are copied: a
+     * scaling afterwards would be another sweep over them).
      */
     void
     reinit(const dealii::TrilinosWrappers::SparseMatrix &a,
            const dealii::TrilinosWrappers::MPI::Vector  &rows,
            const dealii::TrilinosWrappers::MPI::Vector  &coupled,
-           const unsigned int                            block_size = 1);
+           const unsigned int                            block_size = 1,
+           const double                                  scale      = 1.);
 
     /**
      * The restricted matrix. Callers may change its values (not its
-     * pattern); the next reinit() overwrites them, so a scaling is to be
-     * redone after each.
+     * pattern); the next reinit() overwrites them (a scaling is cheaper
+     * given to reinit()).
      */
     dealii::TrilinosWrappers::SparseMatrix &
     matrix()
@@ -144,9 +147,14 @@ namespace Sable
     void
     build_structure(const Epetra_CrsMatrix &e, const Epetra_Vector &row_kept);
 
-    /** The values of the restricted matrix from @p e and @p coupled. */
+    /**
+     * The values of the restricted matrix from @p e and @p coupled, times
+     * @p scale.
+     */
     void
-    fill_values(const Epetra_CrsMatrix &e, const Epetra_Vector &coupled);
+    fill_values(const Epetra_CrsMatrix &e,
+                const Epetra_Vector    &coupled,
+                const double            scale);
 
     /**
      * The pattern of a at the last build: the global indices of its rows
