@@ -120,7 +120,7 @@ namespace Sable
     const double thin = surface_fraction * run.phi_max;
     for (unsigned int c = 0; c < cells.size(); ++c)
       {
-        if (!cells[c].owned || phi[c] <= thin)
+        if (!geometry.cell_owned[c] || phi[c] <= thin)
           continue;
         // Least squares over the face neighbours' centroids (exact for a
         // linear phi_s, also across hanging faces and periodic boundaries,
@@ -271,7 +271,7 @@ namespace Sable
     std::vector<double> r_in(cells.size(), 1.), r_out(cells.size(), 1.);
     for (unsigned int c = 0; c < cells.size(); ++c)
       {
-        if (!cells[c].owned)
+        if (!geometry.cell_owned[c])
           continue;
         double in_anti = 0, out_anti = 0;
         for (unsigned int k = geometry.cell_face_start[c];
@@ -285,7 +285,7 @@ namespace Sable
             (gain > 0 ? in_anti : out_anti) += std::abs(gain);
           }
         // (flux_pred holds the upwind, positivity-scaled fluxes still.)
-        const double V = cells[c].volume;
+        const double V = geometry.cell_volume[c];
         const double phi_low =
           phi[c] - dt * net_predicted_outflow(geometry, c) / V;
         auto [lo, hi] = neighbour_range(geometry, c, phi);
@@ -333,7 +333,7 @@ namespace Sable
     double       dt   = run.max_time_step;
     const double gain = gravity.norm() * run.max_time_step;
     for (unsigned int c = 0; c < geometry.cells.size(); ++c)
-      if (geometry.cells[c].owned && state.phi[c] > 0)
+      if (geometry.cell_owned[c] && state.phi[c] > 0)
         {
           // The face speeds of the next step are at most |v| + |g| dt, or
           // the fluid's speed where the drag pulls the grains along.
@@ -343,7 +343,7 @@ namespace Sable
               std::max(speed, forcing->fluid_velocity[c].norm()) +
               forcing->pressure_acceleration[c].norm() * run.max_time_step;
           if (speed > 0)
-            dt = std::min(dt, run.cfl_number * geometry.cells[c].h / speed);
+            dt = std::min(dt, run.cfl_number * geometry.cell_h[c] / speed);
         }
     return Utilities::MPI::min(dt, comm);
   }
@@ -395,7 +395,7 @@ namespace Sable
     for (unsigned int c = 0; c < cells.size(); ++c)
       {
         touched[c] = state.phi[c] > 0;
-        loaded[c]  = bears_load(p_n[c], cells[c].h);
+        loaded[c]  = bears_load(p_n[c], geometry.cell_h[c]);
       }
     // The velocity the step starts from: v^n, plus the guess of this step's
     // friction impulse (dt times the last step's friction acceleration)
@@ -533,9 +533,10 @@ namespace Sable
     for (unsigned int c = 0; c < cells.size(); ++c)
       {
         // (A round-off negative content sends nothing.)
-        const double content = std::max(state.phi[c], 0.) * cells[c].volume;
-        const double out     = upwind_outflow[c];
-        if (cells[c].owned && out > 0 && dt * out > content)
+        const double content =
+          std::max(state.phi[c], 0.) * geometry.cell_volume[c];
+        const double out = upwind_outflow[c];
+        if (geometry.cell_owned[c] && out > 0 && dt * out > content)
           factor[c] = content / (dt * out);
       }
     exchange.update(factor);
@@ -610,9 +611,9 @@ namespace Sable
     system.predicted_phi.assign(cells.size(), 0.);
     for (unsigned int c = 0; c < cells.size(); ++c)
       {
-        if (!cells[c].owned)
+        if (!geometry.cell_owned[c])
           continue;
-        const double V = cells[c].volume;
+        const double V = geometry.cell_volume[c];
         if (!touched[c])
           {
             system.predicted_phi[c] = state.phi[c];
@@ -691,11 +692,11 @@ namespace Sable
     // Contact, by the new p_s, as a flag per cell (see predict()).
     loaded.resize(cells.size());
     for (unsigned int c = 0; c < cells.size(); ++c)
-      loaded[c] = bears_load(p[c], cells[c].h);
+      loaded[c] = bears_load(p[c], geometry.cell_h[c]);
     v_new.assign(cells.size(), Tensor<1, dim>());
     for (unsigned int c = 0; c < cells.size(); ++c)
       {
-        if (!cells[c].owned)
+        if (!geometry.cell_owned[c])
           continue;
         v_new[c] = v0[c];
         if (state.phi[c] <= 0)
@@ -775,8 +776,9 @@ namespace Sable
                   loaded[f.a] || loaded[f.b] ||
                   state.phi[c] < light_fraction * state.phi[other];
                 const double keep =
-                  stopped ? 0. :
-                            std::min(gap, std::sqrt(2. * g_norm * cells[c].h));
+                  stopped ?
+                    0. :
+                    std::min(gap, std::sqrt(2. * g_norm * geometry.cell_h[c]));
                 impulse = (final_velocity - own) * (1. - keep / gap);
               }
             M += w * outer_product(f.direction, f.direction);
@@ -859,7 +861,7 @@ namespace Sable
     double change = 0;
     for (unsigned int c = 0; c < cells.size(); ++c)
       {
-        if (!cells[c].owned)
+        if (!geometry.cell_owned[c])
           continue;
         const Tensor<1, dim> J = state.phi[c] > holding_fraction * run.phi_max ?
                                    v_new[c] - v_free[c] :
@@ -907,7 +909,7 @@ namespace Sable
         const unsigned int c = f.a;
         // (Boundary faces are those of owned cells only: the totals count
         // each once over the ranks.)
-        Assert(cells[c].owned, ExcInternalError());
+        Assert(geometry.cell_owned[c], ExcInternalError());
         dphi[c] += bflux[j];
         if (!touched[c])
           continue;
@@ -924,7 +926,7 @@ namespace Sable
       }
     for (unsigned int c = 0; c < cells.size(); ++c)
       {
-        if (!cells[c].owned)
+        if (!geometry.cell_owned[c])
           continue;
         if (!touched[c])
           {
@@ -933,7 +935,7 @@ namespace Sable
             state.velocity[c]   = Tensor<1, dim>();
             continue;
           }
-        const double   V       = cells[c].volume;
+        const double   V       = geometry.cell_volume[c];
         const double   phi_old = state.phi[c];
         const double   phi_new = phi_old - dt * dphi[c] / V;
         Tensor<1, dim> m       = phi_old * v_new[c] - dt * dm[c] / V;

@@ -154,6 +154,15 @@ namespace Sable
         }
       }
     min_h = Utilities::MPI::min(h_local, tria.get_communicator());
+    cell_volume.resize(cells.size());
+    cell_h.resize(cells.size());
+    cell_owned.resize(cells.size());
+    for (unsigned int c = 0; c < cells.size(); ++c)
+      {
+        cell_volume[c] = cells[c].volume;
+        cell_h[c]      = cells[c].h;
+        cell_owned[c]  = cells[c].owned;
+      }
 
     // Interfaces, seen from the owned cells.
     // Across a periodic boundary, the neighbour's centroid is seen shifted

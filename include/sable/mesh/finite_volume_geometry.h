@@ -157,7 +157,15 @@ namespace Sable
       double       area;
     };
 
-    std::vector<Cell>         cells;
+    std::vector<Cell> cells;
+    /**
+     * The cells' volumes, sizes h and ownership, as in cells, in arrays of
+     * their own: a cell loop that reads nothing else of a cell then streams
+     * 17 bytes per cell instead of its record (72 bytes in 2D, 80 in 3D).
+     */
+    std::vector<double> cell_volume, cell_h;
+    /** (See cell_volume.) */
+    std::vector<char>         cell_owned;
     std::vector<InteriorFace> interior_faces;
     /** interior_faces[i]'s cells and area, for the loops that need no more. */
     std::vector<FaceLink>     face_links;
