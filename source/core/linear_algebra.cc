@@ -323,9 +323,12 @@ namespace Sable
     Assert(m.StorageOptimized() &&
              (!entries_in_place || entry_start.back() == m.NumMyNonzeros()),
            ExcInternalError());
-    double *const natural = !entries_in_place     ? natural_values->Values() :
-                            m.NumMyNonzeros() > 0 ? m[0] :
-                                                    nullptr;
+    // Where the kept entries go, in their natural order: the matrix's own
+    // storage when it holds them in that order, else the vector they are
+    // moved from.
+    double *const destination = !entries_in_place ? natural_values->Values() :
+                                m.NumMyNonzeros() > 0 ? m[0] :
+                                                        nullptr;
     for (unsigned int k = 0; k < local_rows.size(); ++k)
       {
         const int r = local_rows[k];
@@ -335,13 +338,13 @@ namespace Sable
         // A row outside the coupled set keeps its diagonal only.
         if (row_coupled[r] > 0.5)
           for (int t = entry_start[k]; t < entry_start[k + 1]; ++t)
-            natural[t] =
+            destination[t] =
               entry_diagonal[t] || column_coupled[entry_column[t]] > 0.5 ?
                 scale * values[entry_position[t]] :
                 0.;
         else
           for (int t = entry_start[k]; t < entry_start[k + 1]; ++t)
-            natural[t] =
+            destination[t] =
               entry_diagonal[t] ? scale * values[entry_position[t]] : 0.;
       }
     if (entries_in_place)

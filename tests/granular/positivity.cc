@@ -102,8 +102,9 @@ namespace
                         (dt / small) * (setup.state.phi[c] - phi_small[c]);
         const auto [lowest, volume_after] = lowest_and_volume(phi_large);
 
-        const bool needed = reconstruction != "constant" ||
-                            lowest_and_volume(unscaled).first < -0.1;
+        const double lowest_unscaled = lowest_and_volume(unscaled).first;
+        const bool   needed =
+          reconstruction != "constant" || lowest_unscaled < -0.1;
         const bool positive = lowest >= -1e-12;
         const bool conserved =
           std::abs(volume_after - volume) <= 1e-12 * volume;
@@ -116,13 +117,12 @@ namespace
             << "    solid volume unchanged to 1e-12: "
             << (conserved ? "yes" : "no") << '\n';
         AssertThrow(needed && positive && conserved,
-                    ExcMessage(
-                      "positivity (" + reconstruction +
-                      "): lowest unscaled upwind phi~ " +
-                      std::to_string(lowest_and_volume(unscaled).first) +
-                      ", lowest scaled " + std::to_string(lowest) +
-                      ", volume change " +
-                      std::to_string(volume_after - volume)));
+                    ExcMessage("positivity (" + reconstruction +
+                               "): lowest unscaled upwind phi~ " +
+                               std::to_string(lowest_unscaled) +
+                               ", lowest scaled " + std::to_string(lowest) +
+                               ", volume change " +
+                               std::to_string(volume_after - volume)));
       }
   }
 } // namespace
